@@ -1,0 +1,34 @@
+"""unicam: batched, differentiable camera models for PyTorch.
+
+Example:
+    >>> import torch
+    >>> from unicam import EUCM
+    >>> cam = EUCM(460.76, 459.41, 365.89, 249.33, alpha=0.59, beta=1.13, size=(752, 480))
+    >>> rays, valid = cam.unproject(torch.tensor([[100.0, 200.0]]))
+    >>> pixels, _ = cam.project(rays)
+    >>> torch.allclose(pixels, torch.tensor([[100.0, 200.0]]), atol=1e-3)
+    True
+"""
+
+from .base import Bound, CameraModel
+from .models import DS, EUCM, MODELS, UCM, Pinhole
+
+__version__ = "0.1.0"
+
+
+def get_model(name: str) -> type[CameraModel]:
+    """The camera model class registered under ``name`` (``"pinhole"``, ``"ucm"``, ...).
+
+    Example:
+        >>> get_model("ds").param_names
+        ('fx', 'fy', 'cx', 'cy', 'xi', 'alpha')
+    """
+    try:
+        return MODELS[name.lower()]
+    except (KeyError, AttributeError):
+        raise ValueError(
+            f"unknown camera model {name!r}; expected one of {sorted(MODELS)}"
+        ) from None
+
+
+__all__ = ["DS", "EUCM", "MODELS", "UCM", "Bound", "CameraModel", "Pinhole", "get_model"]

@@ -1,0 +1,728 @@
+"""The shared machinery of every camera model: parameter storage, batching, checks, drivers.
+
+A model file (``unicam/models/*.py``) declares its parameter names and bounds and implements two
+functions on *normalised* coordinates, ``_project`` and ``_unproject``. Everything else, the
+linear part ``u = fx * mx + cx``, broadcasting, dtype handling, input checks, depth helpers and
+the image-plane transforms (resize, crop, flip), lives here once.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import torch
+from torch import Tensor
+
+__all__ = ["CameraModel", "Bound"]
+
+_HALF_DTYPES = (torch.float16, torch.bfloat16)
+
+
+@dataclass(frozen=True)
+class Bound:
+    """An interval a parameter must lie in, for example ``Bound(0, 1)`` for alpha.
+
+    Attributes:
+        low: lower end (``-inf`` for none).
+        high: upper end (``inf`` for none).
+        low_open: whether ``low`` itself is excluded.
+        high_open: whether ``high`` itself is excluded.
+
+    Example:
+        >>> Bound(0.0, 1.0).describe()
+        '[0, 1]'
+        >>> Bound(0.0, math.inf, low_open=True).describe()
+        '> 0'
+    """
+
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+
+    def describe(self) -> str:
+        """A short human-readable form used in error messages."""
+        if math.isinf(self.high) and math.isinf(self.low):
+            return "finite"
+        if math.isinf(self.high):
+            return f"{'>' if self.low_open else '>='} {self.low:g}"
+        if math.isinf(self.low):
+            return f"{'<' if self.high_open else '<='} {self.high:g}"
+        left = "(" if self.low_open else "["
+        right = ")" if self.high_open else "]"
+        return f"{left}{self.low:g}, {self.high:g}{right}"
+
+    def outside(self, values: Tensor) -> Tensor:
+        """Boolean mask of the entries of ``values`` that violate the bound (or are not finite)."""
+        bad = ~torch.isfinite(values)
+        bad |= values <= self.low if self.low_open else values < self.low
+        bad |= values >= self.high if self.high_open else values > self.high
+        return bad
+
+
+POSITIVE = Bound(0.0, math.inf, low_open=True)
+FINITE = Bound()
+
+
+def nonzero_sqrt(squared: Tensor, eps: float) -> tuple[Tensor, Tensor]:
+    """``sqrt(squared)`` with a finite gradient everywhere, and where it is (numerically) zero.
+
+    Returns ``(root, nonzero)``. Where ``squared <= eps`` the root is computed on 1 instead,
+    so neither the value nor the gradient is inf or NaN there; callers mask those entries.
+    The ``torch.where`` sits on the *input* of the square root, which is what keeps the
+    backward pass finite (a ``where`` on the output alone still propagates NaN).
+    """
+    nonzero = squared > eps
+    return torch.sqrt(torch.where(nonzero, squared, torch.ones_like(squared))), nonzero
+
+
+def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
+    """``numerator / denominator`` where ``ok``, ``numerator`` elsewhere, NaN-free both ways."""
+    return numerator / torch.where(ok, denominator, torch.ones_like(denominator))
+
+
+def tiny(dtype: torch.dtype) -> float:
+    """The smallest squared length treated as non-zero: keeps 1 / sqrt(.) finite in ``dtype``."""
+    return torch.finfo(dtype).tiny
+
+
+def epsilon(dtype: torch.dtype) -> float:
+    """The relative margin kept from a validity boundary so that divisions stay bounded."""
+    return torch.finfo(dtype).eps
+
+
+def _as_size(size: Any, argument: str = "size") -> tuple[int, int] | None:
+    if size is None:
+        return None
+    try:
+        width, height = size
+    except (TypeError, ValueError):
+        raise ValueError(f"{argument} must be (width, height), got {size!r}") from None
+    for value in (width, height):
+        if isinstance(value, bool) or int(value) != value or value <= 0:
+            raise ValueError(
+                f"{argument} must be two positive integers (width, height), got {size!r}"
+            )
+    return int(width), int(height)
+
+
+class CameraModel:
+    """Base class of every camera model: a batch of cameras of one model.
+
+    A camera holds its parameters as one tensor of shape ``(*B, P)`` in the order of
+    ``param_names`` (always ``fx, fy, cx, cy`` first), and optionally the image size
+    ``(width, height)`` it was calibrated for. Subclasses only declare ``name``,
+    ``param_names``, ``bounds`` and implement ``_project`` / ``_unproject`` on normalised
+    coordinates.
+
+    Batching. Points of shape ``(*B, *S, 3)`` (pixels ``(*B, *S, 2)``) carry the camera's
+    batch dims first (each may be 1) and at least one sample dim after them, for any sample
+    shape ``S`` (``N`` points, an ``H x W`` grid). Points with no more leading dims than the
+    camera has batch dims, such as ``(N, 3)`` for a ``(B,)`` batch, are a sample shared by
+    every camera. A single camera (``batch_shape == ()``) takes points of any shape. Results
+    have shape ``(*broadcast(B, B_points), *S, 2)`` (or ``3`` for rays).
+
+    dtype. Results have the promoted dtype of camera and input. float16 and bfloat16 inputs
+    are computed in float32 and returned in their own dtype.
+
+    Validity. ``project`` and ``unproject`` return the model's own domain as a boolean mask.
+    Values at invalid entries are finite but meaningless; mask them. Gradients are finite
+    for every finite input, so ``(pixels * valid[..., None]).sum().backward()`` leaves zero
+    gradient on invalid entries.
+    """
+
+    name: ClassVar[str] = ""
+    param_names: ClassVar[tuple[str, ...]] = ()
+    bounds: ClassVar[dict[str, Bound]] = {}
+
+    _params: Tensor
+    _size: tuple[int, int] | None
+
+    # ----------------------------------------------------------------------------------------
+    # construction
+
+    def __init__(
+        self,
+        *values: Any,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        names = type(self).param_names
+        if len(values) != len(names):
+            raise TypeError(
+                f"{type(self).__name__} takes {len(names)} parameters {names}, got {len(values)}"
+            )
+        tensors = []
+        for name, value in zip(names, values, strict=True):
+            if not isinstance(value, Tensor):
+                if isinstance(value, bool):
+                    raise TypeError(f"{name} must be a float or a floating tensor, got bool")
+                try:
+                    value = value if isinstance(value, int | float) else torch.as_tensor(value)
+                except (TypeError, ValueError, RuntimeError):
+                    raise TypeError(
+                        f"{name} must be a float or a floating tensor, got {type(value).__name__}"
+                    ) from None
+            if isinstance(value, Tensor) and not value.is_floating_point():
+                raise TypeError(
+                    f"{name} must be a float or a floating tensor, got dtype {value.dtype}"
+                )
+            tensors.append(value)
+        floating = [t for t in tensors if isinstance(t, Tensor)]
+        if dtype is None:
+            dtype = torch.get_default_dtype()
+            if floating:
+                dtype = floating[0].dtype
+                for t in floating[1:]:
+                    dtype = torch.promote_types(dtype, t.dtype)
+        if device is None:
+            devices = {t.device for t in floating}
+            if len(devices) > 1:
+                raise ValueError(
+                    f"parameters are on different devices: {sorted(map(str, devices))}"
+                )
+            device = devices.pop() if devices else torch.device("cpu")
+        tensors = [torch.as_tensor(t, dtype=dtype, device=device) for t in tensors]
+        try:
+            tensors = torch.broadcast_tensors(*tensors)
+        except RuntimeError:
+            shapes = ", ".join(f"{n}={tuple(t.shape)}" for n, t in zip(names, tensors, strict=True))
+            raise ValueError(f"parameter shapes do not broadcast: {shapes}") from None
+        self._init(torch.stack(tensors, dim=-1), size, check=True)
+
+    def _init(self, params: Tensor, size: Any, check: bool) -> None:
+        self._params = params
+        self._size = _as_size(size)
+        if check:
+            self.check()
+
+    @classmethod
+    def from_params(
+        cls, params: Tensor, size: Sequence[int] | None = None, *, check: bool = True
+    ) -> CameraModel:
+        """Build a camera from a parameter tensor of shape ``(*B, P)``.
+
+        The tensor is used as it is (no copy), so gradients flow back into it.
+
+        Args:
+            params: ``(*B, P)`` floating tensor in the order of ``param_names``.
+            size: optional image size ``(width, height)``.
+            check: validate the parameter bounds (a host-device sync on GPU; pass False
+                inside a training step when the values are bounded by construction).
+
+        Example:
+            >>> from unicam import UCM
+            >>> cam = UCM.from_params(torch.tensor([[300., 300., 320., 240., 0.6]] * 4))
+            >>> cam.batch_shape
+            torch.Size([4])
+        """
+        if not isinstance(params, Tensor):
+            raise TypeError(f"params must be a torch.Tensor, got {type(params).__name__}")
+        if not params.is_floating_point():
+            raise TypeError(f"params must be a floating tensor, got dtype {params.dtype}")
+        count = len(cls.param_names)
+        if params.ndim == 0 or params.shape[-1] != count:
+            raise ValueError(
+                f"params for {cls.__name__} must have shape (*B, {count}) in the order "
+                f"{list(cls.param_names)}, got {tuple(params.shape)}"
+            )
+        camera = cls.__new__(cls)
+        camera._init(params, size, check)
+        return camera
+
+    def _like(self, params: Tensor, size: Any = "same") -> CameraModel:
+        return type(self).from_params(params, self._size if size == "same" else size, check=False)
+
+    def check(self) -> None:
+        """Raise ``ValueError`` naming the first parameter outside its bounds.
+
+        Example:
+            >>> from unicam import UCM
+            >>> UCM(300., 300., 320., 240., alpha=1.5)
+            Traceback (most recent call last):
+            ...
+            ValueError: UCM parameter alpha must be in [0, 1], got 1.5
+        """
+        params = self._params.detach()
+        for index, name in enumerate(self.param_names):
+            bound = self.bounds.get(name, POSITIVE if name in ("fx", "fy") else FINITE)
+            bad = bound.outside(params[..., index])
+            if bool(bad.any()):
+                where = torch.nonzero(bad)[0].tolist()
+                value = params[..., index][tuple(where)].item()
+                at = f" at batch index {tuple(where)}" if where else ""
+                raise ValueError(
+                    f"{type(self).__name__} parameter {name} must be {self._describe(bound)}"
+                    f", got {value:.6g}{at}"
+                )
+
+    @staticmethod
+    def _describe(bound: Bound) -> str:
+        text = bound.describe()
+        return "in " + text if text[0] in "[(" else text
+
+    # ----------------------------------------------------------------------------------------
+    # properties
+
+    @property
+    def params(self) -> Tensor:
+        """The parameter tensor ``(*B, P)`` in the order of ``param_names`` (not a copy)."""
+        return self._params
+
+    @property
+    def batch_shape(self) -> torch.Size:
+        """The batch shape ``B`` of this camera (``()`` for a single camera)."""
+        return self._params.shape[:-1]
+
+    @property
+    def size(self) -> tuple[int, int] | None:
+        """The image size ``(width, height)`` the camera belongs to, or None."""
+        return self._size
+
+    @property
+    def dtype(self) -> torch.dtype:
+        """The parameters' dtype."""
+        return self._params.dtype
+
+    @property
+    def device(self) -> torch.device:
+        """The parameters' device."""
+        return self._params.device
+
+    @property
+    def K(self) -> Tensor:
+        """The ``(*B, 3, 3)`` matrix of the linear part ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``."""
+        fx, fy, cx, cy = self._params[..., :4].unbind(-1)
+        zero, one = torch.zeros_like(fx), torch.ones_like(fx)
+        rows = (fx, zero, cx), (zero, fy, cy), (zero, zero, one)
+        return torch.stack([torch.stack(row, -1) for row in rows], -2)
+
+    def __getattr__(self, name: str) -> Tensor:
+        # Named access (camera.fx, camera.alpha); only called when normal lookup fails.
+        names = type(self).param_names
+        if name in names and "_params" in self.__dict__:
+            return self._params[..., names.index(name)]
+        raise AttributeError(f"{type(self).__name__} has no attribute {name!r}")
+
+    def __len__(self) -> int:
+        if not self.batch_shape:
+            raise TypeError("a single camera (batch_shape ()) has no len()")
+        return self.batch_shape[0]
+
+    def __getitem__(self, index: Any) -> CameraModel:
+        """Index or slice the batch like a tensor of shape ``B``: ``cams[0]``, ``cams[1:3]``."""
+        if not self.batch_shape:
+            raise IndexError("a single camera (batch_shape ()) cannot be indexed")
+        flat = torch.arange(self.batch_shape.numel(), device=self.device).reshape(self.batch_shape)
+        try:
+            selected = flat[index]
+        except IndexError as error:
+            raise IndexError(f"camera batch of shape {tuple(self.batch_shape)}: {error}") from None
+        params = self._params.reshape(-1, self._params.shape[-1])[selected]
+        return self._like(params)
+
+    def to(self, *args: Any, **kwargs: Any) -> CameraModel:
+        """Move or cast the parameters like ``Tensor.to``; the dtype must stay floating.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 500., 320., 240.).to(torch.float64).dtype
+            torch.float64
+        """
+        params = self._params.to(*args, **kwargs)
+        if not params.is_floating_point():
+            raise TypeError(f"a camera's parameters must stay floating, got {params.dtype}")
+        return self._like(params)
+
+    def detach(self) -> CameraModel:
+        """A copy whose parameters are detached from the autograd graph."""
+        return self._like(self._params.detach())
+
+    def with_size(self, size: Sequence[int] | None) -> CameraModel:
+        """The same camera carrying another image size ``(width, height)`` (or none)."""
+        return self._like(self._params, size)
+
+    def allclose(self, other: CameraModel, rtol: float = 1e-5, atol: float = 1e-8) -> bool:
+        """True if ``other`` is the same model with the same size and close parameters.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 500., 320., 240.).allclose(Pinhole(500., 500., 320., 240. + 1e-6))
+            True
+        """
+        if type(other) is not type(self) or other.size != self.size:
+            return False
+        try:
+            torch.broadcast_shapes(self.batch_shape, other.batch_shape)
+        except RuntimeError:
+            return False
+        theirs = other.params.to(device=self.device, dtype=self.dtype)
+        return bool(torch.allclose(self._params, theirs, rtol=rtol, atol=atol))
+
+    def __repr__(self) -> str:
+        names = self.param_names
+        params = self._params.detach()
+        fields = []
+        if self.batch_shape:
+            fields.append(f"batch_shape={tuple(self.batch_shape)}")
+        for index, name in enumerate(names):
+            values = params[..., index].reshape(-1).tolist()
+            if not self.batch_shape:
+                fields.append(f"{name}={values[0]:.6g}")
+            else:
+                shown = ", ".join(f"{v:.6g}" for v in values[:4])
+                fields.append(f"{name}=[{shown}{', ...' if len(values) > 4 else ''}]")
+        if self._size is not None:
+            fields.append(f"size={self._size}")
+        if self.dtype != torch.get_default_dtype():
+            fields.append(f"dtype={self.dtype}")
+        if self.device.type != "cpu":
+            fields.append(f"device='{self.device}'")
+        return f"{type(self).__name__}({', '.join(fields)})"
+
+    # ----------------------------------------------------------------------------------------
+    # the model interface, implemented by each model file
+
+    @classmethod
+    def _project(
+        cls, extra: tuple[Tensor, ...], x: Tensor, y: Tensor, z: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """Normalised projection ``(x, y, z) -> (mx, my, valid)``; ``u = fx * mx + cx``."""
+        raise NotImplementedError
+
+    @classmethod
+    def _unproject(
+        cls, extra: tuple[Tensor, ...], mx: Tensor, my: Tensor
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Normalised unprojection ``(mx, my) -> (rx, ry, rz, valid)`` with a unit ray."""
+        raise NotImplementedError
+
+    # ----------------------------------------------------------------------------------------
+    # drivers
+
+    def _prepare(
+        self, inputs: Tensor, width: int, argument: str
+    ) -> tuple[list[Tensor], Tensor, torch.dtype]:
+        """Check ``inputs`` and return (per-parameter tensors aligned with it, inputs, out dtype)."""
+        if not isinstance(inputs, Tensor):
+            raise TypeError(f"{argument} must be a torch.Tensor, got {type(inputs).__name__}")
+        if not inputs.is_floating_point():
+            raise TypeError(f"{argument} must be a floating tensor, got dtype {inputs.dtype}")
+        if inputs.ndim == 0 or inputs.shape[-1] != width:
+            raise ValueError(
+                f"{argument} must have shape (..., {width}), got {tuple(inputs.shape)}"
+            )
+        if inputs.device != self._params.device:
+            raise ValueError(
+                f"{argument} is on {inputs.device} but the camera is on {self._params.device}"
+            )
+        batch = self.batch_shape
+        leading = inputs.ndim - 1
+        if leading > len(batch):
+            sample_dims = leading - len(batch)
+            try:
+                torch.broadcast_shapes(batch, inputs.shape[: len(batch)])
+            except RuntimeError:
+                raise ValueError(
+                    f"{argument} of shape {tuple(inputs.shape)} does not broadcast with the camera "
+                    f"batch {tuple(batch)}: expected (*{tuple(batch)}, *S, {width}) with each batch "
+                    f"dim equal or 1, or (*S, {width}) shared by every camera with at most "
+                    f"{len(batch)} sample dims"
+                ) from None
+        else:
+            sample_dims = leading
+        out_dtype = torch.promote_types(self._params.dtype, inputs.dtype)
+        compute = torch.float32 if out_dtype in _HALF_DTYPES else out_dtype
+        params = self._params.to(compute)
+        params = params.reshape(*batch, *([1] * sample_dims), params.shape[-1])
+        return list(params.unbind(-1)), inputs.to(compute), out_dtype
+
+    def project(self, points: Tensor) -> tuple[Tensor, Tensor]:
+        """Project 3D points in the camera frame to pixels.
+
+        Args:
+            points: ``(*B, *S, 3)`` points ``(x, y, z)``, or ``(*S, 3)`` shared by all cameras.
+
+        Returns:
+            ``(pixels, valid)``: ``(*B, *S, 2)`` pixel coordinates (the centre of the top-left
+            pixel is (0, 0)) and the ``(*B, *S)`` boolean mask of the model's domain.
+
+        Example:
+            >>> from unicam import EUCM
+            >>> cam = EUCM(460.76, 459.41, 365.89, 249.33, alpha=0.59, beta=1.13)
+            >>> pixels, valid = cam.project(torch.tensor([[0., 0., 1.], [0., 0., -1.]]))
+            >>> pixels[0], valid
+            (tensor([365.8900, 249.3300]), tensor([ True, False]))
+        """
+        (fx, fy, cx, cy, *extra), points, out_dtype = self._prepare(points, 3, "points")
+        x, y, z = points.unbind(-1)
+        mx, my, valid = self._project(tuple(extra), x, y, z)
+        pixels = torch.stack((fx * mx + cx, fy * my + cy), dim=-1)
+        return pixels.to(out_dtype), valid
+
+    def unproject(self, pixels: Tensor) -> tuple[Tensor, Tensor]:
+        """Unproject pixels to unit-norm rays (bearing vectors) in the camera frame.
+
+        Args:
+            pixels: ``(*B, *S, 2)`` pixel coordinates ``(u, v)``, or ``(*S, 2)`` shared.
+
+        Returns:
+            ``(rays, valid)``: ``(*B, *S, 3)`` unit rays and the ``(*B, *S)`` mask of pixels
+            inside the model's unprojection domain.
+
+        Example:
+            >>> from unicam import DS
+            >>> cam = DS(349.76, 348.72, 365.89, 249.33, xi=-0.24, alpha=0.567)
+            >>> rays, valid = cam.unproject(torch.tensor([365.89, 249.33]))
+            >>> rays, valid
+            (tensor([0., 0., 1.]), tensor(True))
+        """
+        (fx, fy, cx, cy, *extra), pixels, out_dtype = self._prepare(pixels, 2, "pixels")
+        u, v = pixels.unbind(-1)
+        rx, ry, rz, valid = self._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
+        return torch.stack((rx, ry, rz), dim=-1).to(out_dtype), valid
+
+    def project_depth(self, points: Tensor, kind: str = "z") -> tuple[Tensor, Tensor, Tensor]:
+        """Project points and return their depth too.
+
+        Args:
+            points: ``(*B, *S, 3)`` points in the camera frame.
+            kind: ``"z"`` for z-depth (the point's z), ``"range"`` for the distance along the ray.
+
+        Returns:
+            ``(pixels (*B, *S, 2), depth (*B, *S), valid (*B, *S))``; with ``kind="z"`` points
+            with ``z <= 0`` are invalid as well, since they have no positive z-depth.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> cam = Pinhole(500., 500., 320., 240.)
+            >>> pixels, depth, valid = cam.project_depth(torch.tensor([0., 0., 2.]), kind="range")
+            >>> depth
+            tensor(2.)
+        """
+        kind = _check_kind(kind)
+        pixels, valid = self.project(points)
+        if kind == "range":
+            length, nonzero = nonzero_sqrt((points * points).sum(-1), 0.0)
+            depth = torch.where(nonzero, length, torch.zeros_like(length))
+        else:
+            depth = points[..., 2]
+            valid = valid & (depth > 0)
+        return pixels, depth.to(pixels.dtype).expand(valid.shape), valid
+
+    def unproject_depth(
+        self, pixels: Tensor, depth: Tensor, kind: str = "z"
+    ) -> tuple[Tensor, Tensor]:
+        """Lift pixels with known depth to 3D points.
+
+        Args:
+            pixels: ``(*B, *S, 2)`` pixel coordinates.
+            depth: depth per pixel, broadcastable to ``(*B, *S)``; z-depth or range.
+            kind: ``"z"`` (points get ``z = depth``) or ``"range"`` (``|P| = depth``). Range is
+                the only one defined for rays at or past 90 degrees from the optical axis.
+
+        Returns:
+            ``(points (*B, *S, 3), valid (*B, *S))``; with ``kind="z"`` rays with no positive z
+            are invalid.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> cam = Pinhole(500., 500., 320., 240.)
+            >>> points, valid = cam.unproject_depth(torch.tensor([820., 240.]), torch.tensor(2.))
+            >>> points
+            tensor([2., 0., 2.])
+        """
+        kind = _check_kind(kind)
+        if not isinstance(depth, Tensor) or not depth.is_floating_point():
+            raise TypeError("depth must be a floating torch.Tensor")
+        rays, valid = self.unproject(pixels)
+        try:
+            depth = torch.broadcast_to(depth, valid.shape).to(rays.dtype)
+        except RuntimeError:
+            raise ValueError(
+                f"depth of shape {tuple(depth.shape)} does not broadcast to the pixels' "
+                f"sample shape {tuple(valid.shape)}"
+            ) from None
+        if kind == "z":
+            forward = rays[..., 2] > epsilon(rays.dtype)
+            scale = safe_divide(depth, rays[..., 2], forward)
+            valid = valid & forward
+        else:
+            scale = depth
+        return rays * scale[..., None], valid
+
+    # ----------------------------------------------------------------------------------------
+    # the image plane
+
+    def _image_size(self, size: Sequence[int] | None, what: str) -> tuple[int, int]:
+        size = _as_size(size)
+        if size is None:
+            size = self._size
+        if size is None:
+            raise ValueError(
+                f"{what} needs the image size: pass size=(width, height) or set it on the camera"
+            )
+        return size
+
+    def in_image(
+        self, pixels: Tensor, size: Sequence[int] | None = None, margin: float = 0.0
+    ) -> Tensor:
+        """Whether pixels lie inside the image ``[-0.5, W - 0.5] x [-0.5, H - 0.5]``.
+
+        Args:
+            pixels: ``(..., 2)`` pixel coordinates.
+            size: ``(width, height)``; the camera's own size when omitted.
+            margin: shrink the image by this many pixels on every side (0.5 keeps bilinear
+                sampling inside the pixel centres).
+
+        Returns:
+            ``(...)`` boolean mask. Independent of the model's own validity.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> cam = Pinhole(500., 500., 319.5, 239.5, size=(640, 480))
+            >>> cam.in_image(torch.tensor([[-0.5, 0.], [639.6, 0.]]))
+            tensor([ True, False])
+        """
+        width, height = self._image_size(size, "in_image")
+        if not isinstance(pixels, Tensor) or pixels.ndim == 0 or pixels.shape[-1] != 2:
+            raise ValueError("pixels must be a tensor of shape (..., 2)")
+        u, v = pixels.unbind(-1)
+        low = -0.5 + margin
+        return (u >= low) & (u <= width - 0.5 - margin) & (v >= low) & (v <= height - 0.5 - margin)
+
+    def scale(self, factor: float | Sequence[float]) -> CameraModel:
+        """The camera of the image resized by ``factor`` (or ``(sx, sy)``).
+
+        Follows the pixel-centre convention: ``f' = s f`` and ``c' = s (c + 0.5) - 0.5``. A size
+        carried by the camera is scaled too and must come out whole (use ``resize`` otherwise).
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 500., 319.5, 239.5, size=(640, 480)).scale(0.5)
+            Pinhole(fx=250, fy=250, cx=159.5, cy=119.5, size=(320, 240))
+        """
+        sx, sy = (factor, factor) if isinstance(factor, int | float) else tuple(factor)
+        if not (sx > 0 and sy > 0 and math.isfinite(sx) and math.isfinite(sy)):
+            raise ValueError(f"factor must be positive and finite, got {factor!r}")
+        size = None
+        if self._size is not None:
+            width, height = self._size[0] * sx, self._size[1] * sy
+            if abs(width - round(width)) > 1e-9 or abs(height - round(height)) > 1e-9:
+                raise ValueError(
+                    f"scaling size {self._size} by {factor!r} gives ({width:g}, {height:g}); "
+                    "use resize((width, height)) for a size that is not a whole multiple"
+                )
+            size = (round(width), round(height))
+        return self._scaled(sx, sy, size)
+
+    def resize(self, size: Sequence[int], from_size: Sequence[int] | None = None) -> CameraModel:
+        """The camera of the image resized (not cropped) to ``size = (width, height)``.
+
+        Args:
+            size: the new image size.
+            from_size: the current image size; the camera's own size when omitted.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(458.654, 457.296, 367.215, 248.375, size=(752, 480)).resize((384, 256)).size
+            (384, 256)
+        """
+        new = _as_size(size)
+        old = self._image_size(from_size, "resize")
+        return self._scaled(new[0] / old[0], new[1] / old[1], new)
+
+    def _scaled(self, sx: float, sy: float, size: tuple[int, int] | None) -> CameraModel:
+        p = self._params
+        factors = p.new_tensor([sx, sy, sx, sy])
+        offsets = p.new_tensor([0.0, 0.0, 0.5 * (sx - 1), 0.5 * (sy - 1)])
+        linear = p[..., :4] * factors + offsets
+        return self._like(torch.cat((linear, p[..., 4:]), -1), size)
+
+    def crop(self, offset: Sequence[float], size: Sequence[int] | None = None) -> CameraModel:
+        """The camera of the image cropped at ``offset = (x0, y0)``: ``c' = c - (x0, y0)``.
+
+        Args:
+            offset: the top-left pixel of the crop in the current image.
+            size: the crop's ``(width, height)``; with the camera's size known and no size
+                given, the crop runs to the bottom-right corner.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 500., 319.5, 239.5, size=(640, 480)).crop((64, 48), (512, 384))
+            Pinhole(fx=500, fy=500, cx=255.5, cy=191.5, size=(512, 384))
+        """
+        x0, y0 = offset
+        if size is None and self._size is not None:
+            size = (self._size[0] - x0, self._size[1] - y0)
+        new = _as_size(size, "size")
+        if self._size is not None and new is not None:
+            if x0 < 0 or y0 < 0 or x0 + new[0] > self._size[0] or y0 + new[1] > self._size[1]:
+                raise ValueError(f"crop {offset} + {new} lies outside the image {self._size}")
+        shift = self._params.new_tensor([0.0, 0.0, float(x0), float(y0)])
+        p = self._params
+        return self._like(torch.cat((p[..., :4] - shift, p[..., 4:]), -1), new)
+
+    def flip(self, size: Sequence[int] | None = None, axis: str = "x") -> CameraModel:
+        """The camera of the mirrored image: ``cx' = W - 1 - cx`` (or ``cy' = H - 1 - cy``).
+
+        The flipped camera sees the mirror image of the scene: a ray ``(x, y, z)`` of the
+        original is ``(-x, y, z)`` for the flipped one (``axis="x"``). Every model in unicam is
+        symmetric in x and y, so only the principal point moves.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 500., 300., 240., size=(640, 480)).flip().cx
+            tensor(339.)
+        """
+        width, height = self._image_size(size, "flip")
+        if axis not in ("x", "y"):
+            raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
+        index, extent = (2, width) if axis == "x" else (3, height)
+        p = self._params
+        flipped = (extent - 1) - p[..., index : index + 1]
+        return self._like(torch.cat((p[..., :index], flipped, p[..., index + 1 :]), -1))
+
+    def fov(self, size: Sequence[int] | None = None, samples: int = 2001) -> Tensor:
+        """Field of view in degrees, ``(*B, 3)``: horizontal, vertical and diagonal.
+
+        Each is measured along a line through the image: the centre row, the centre column
+        and the diagonal. It is the sum of the angles from the optical axis of the two
+        outermost valid pixels on that line, so it can exceed 180 degrees.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(320., 320., 319.5, 239.5, size=(640, 480)).fov()[0].round()
+            tensor(90.)
+        """
+        width, height = self._image_size(size, "fov")
+        t = torch.linspace(0.0, 1.0, samples, dtype=torch.float64, device=self.device)
+        lines = [
+            ((-0.5, (height - 1) / 2), (width - 0.5, (height - 1) / 2)),
+            (((width - 1) / 2, -0.5), ((width - 1) / 2, height - 0.5)),
+            ((-0.5, -0.5), (width - 0.5, height - 0.5)),
+        ]
+        camera = self.detach().to(torch.float64)
+        result = []
+        for (u0, v0), (u1, v1) in lines:
+            pixels = torch.stack((u0 + (u1 - u0) * t, v0 + (v1 - v0) * t), -1)
+            rays, valid = camera.unproject(pixels)
+            theta = torch.atan2(rays[..., :2].norm(dim=-1), rays[..., 2])
+            # The outermost valid sample at each end of the line.
+            index = torch.arange(samples, device=self.device).expand(valid.shape)
+            first = torch.where(valid, index, samples).amin(-1, keepdim=True).clamp(max=samples - 1)
+            last = torch.where(valid, index, -1).amax(-1, keepdim=True).clamp(min=0)
+            spread = theta.gather(-1, first) + theta.gather(-1, last)
+            spread = torch.where(valid.any(-1, keepdim=True), spread, torch.zeros_like(spread))
+            result.append(spread[..., 0])
+        return torch.rad2deg(torch.stack(result, -1)).to(self.dtype)
+
+
+def _check_kind(kind: str) -> str:
+    if kind not in ("z", "range"):
+        raise ValueError(f"kind must be 'z' or 'range', got {kind!r}")
+    return kind

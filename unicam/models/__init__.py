@@ -1,0 +1,11 @@
+"""One file per camera model; the registry maps each model's name to its class."""
+
+from .ds import DS
+from .eucm import EUCM
+from .pinhole import Pinhole
+from .ucm import UCM
+
+# A new model is one new file and one entry here.
+MODELS = {model.name: model for model in (Pinhole, UCM, EUCM, DS)}
+
+__all__ = ["DS", "EUCM", "MODELS", "UCM", "Pinhole"]

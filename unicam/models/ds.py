@@ -1,0 +1,80 @@
+"""The Double Sphere camera model (DS, Usenko et al. 2018)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+
+from ..base import Bound, CameraModel, nonzero_sqrt, tiny
+from .ucm import unified_mz, unified_project
+
+
+class DS(CameraModel):
+    """The Double Sphere model, parameters ``[fx, fy, cx, cy, xi, alpha]``.
+
+    The point is projected onto a unit sphere, shifted by ``xi`` along z onto a second sphere
+    and then projected by UCM: ``k = xi |P| + z``, ``d2 = |(x, y, k)|``,
+    ``u = fx x / (alpha d2 + (1 - alpha) k) + cx``. The mask is the exact domain
+    ``k > -w1 d2``, wider than the ``z > -w2 |P|`` test Basalt and Kalibr use (for xi = 0.9,
+    alpha = 0.7 it reaches 169.8 degrees, not 145.8). ``xi = 0`` is exactly UCM.
+
+    Args:
+        fx, fy: focal lengths in pixels, > 0.
+        cx, cy: principal point in pixels.
+        xi: in [-1, 1].
+        alpha: in [0, 1].
+        size, dtype, device: as for every model (see ``Pinhole``).
+
+    Example:
+        >>> from unicam import DS
+        >>> cam = DS(349.76, 348.72, 365.89, 249.33, xi=-0.241, alpha=0.567, size=(752, 480))
+        >>> rays, valid = cam.unproject(torch.tensor([[0.0, 249.33]]))
+        >>> valid, round(torch.rad2deg(torch.acos(rays[0, 2])).item(), 1)  # degrees off axis
+        (tensor([True]), 45.4)
+    """
+
+    name = "ds"
+    param_names = ("fx", "fy", "cx", "cy", "xi", "alpha")
+    bounds = {"xi": Bound(-1.0, 1.0), "alpha": Bound(0.0, 1.0)}
+
+    def __init__(
+        self,
+        fx: Any,
+        fy: Any,
+        cx: Any,
+        cy: Any,
+        xi: Any,
+        alpha: Any,
+        *,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(fx, fy, cx, cy, xi, alpha, size=size, dtype=dtype, device=device)
+
+    @classmethod
+    def _project(cls, extra, x, y, z):
+        xi, alpha = extra
+        eps = tiny(x.dtype)
+        rho2 = x * x + y * y
+        d1, nonzero1 = nonzero_sqrt(rho2 + z * z, eps)
+        k = xi * d1 + z
+        d2, nonzero2 = nonzero_sqrt(rho2 + k * k, eps)
+        return unified_project(alpha, x, y, k, d2, nonzero1 & nonzero2)
+
+    @classmethod
+    def _unproject(cls, extra, mx, my):
+        xi, alpha = extra
+        r2 = mx * mx + my * my
+        mz, valid = unified_mz(alpha, r2)
+        # The ray meets the unit sphere, centred xi behind the UCM centre, at s (x, y, z):
+        # s is the positive root of s^2 |m|^2 - 2 xi mz s - (1 - xi^2) = 0. For |xi| = 1 the
+        # centre lies on the sphere and s can be 0; those pixels see no point.
+        root_arg = mz * mz + (1 - xi * xi) * r2
+        positive = root_arg > 0
+        root = torch.sqrt(torch.where(positive, root_arg, torch.ones_like(root_arg)))
+        s = (mz * xi + torch.where(positive, root, torch.zeros_like(root))) / (mz * mz + r2)
+        valid = valid & (s > 0)
+        return s * mx, s * my, s * mz - xi, valid

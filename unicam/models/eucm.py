@@ -1,0 +1,68 @@
+"""The Extended Unified Camera Model (EUCM, Khomutenko et al. 2016)."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+
+from ..base import Bound, CameraModel, nonzero_sqrt, tiny
+from .ucm import unified_mz, unified_project
+
+
+class EUCM(CameraModel):
+    """The Extended Unified Camera Model, parameters ``[fx, fy, cx, cy, alpha, beta]``.
+
+    UCM with the norm ``d = sqrt(beta (x^2 + y^2) + z^2)``: the point is projected onto an
+    ellipsoid instead of a sphere. ``beta = 1`` is exactly UCM. Unprojection is valid inside
+    ``r^2 < 1 / ((2 alpha - 1) beta)`` (everywhere for alpha <= 0.5).
+
+    Args:
+        fx, fy: focal lengths in pixels, > 0.
+        cx, cy: principal point in pixels.
+        alpha: in [0, 1].
+        beta: > 0.
+        size, dtype, device: as for every model (see ``Pinhole``).
+
+    Example:
+        >>> from unicam import EUCM
+        >>> cam = EUCM(460.76, 459.41, 365.89, 249.33, alpha=0.59, beta=1.13, size=(752, 480))
+        >>> pixels, valid = cam.project(torch.tensor([1.0, 0.0, 0.0]))  # 90 degrees off axis
+        >>> valid.item(), round(pixels[0].item(), 1)
+        (True, 1100.5)
+    """
+
+    name = "eucm"
+    param_names = ("fx", "fy", "cx", "cy", "alpha", "beta")
+    bounds = {"alpha": Bound(0.0, 1.0), "beta": Bound(0.0, math.inf, low_open=True)}
+
+    def __init__(
+        self,
+        fx: Any,
+        fy: Any,
+        cx: Any,
+        cy: Any,
+        alpha: Any,
+        beta: Any,
+        *,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(fx, fy, cx, cy, alpha, beta, size=size, dtype=dtype, device=device)
+
+    @classmethod
+    def _project(cls, extra, x, y, z):
+        alpha, beta = extra
+        d, nonzero = nonzero_sqrt(beta * (x * x + y * y) + z * z, tiny(x.dtype))
+        return unified_project(alpha, x, y, z, d, nonzero)
+
+    @classmethod
+    def _unproject(cls, extra, mx, my):
+        alpha, beta = extra
+        r2 = mx * mx + my * my
+        mz, valid = unified_mz(alpha, beta * r2)
+        norm = torch.sqrt(r2 + mz * mz)
+        return mx / norm, my / norm, mz / norm, valid

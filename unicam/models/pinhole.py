@@ -1,0 +1,60 @@
+"""The pinhole camera: ``u = fx x / z + cx``."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+
+from ..base import CameraModel, epsilon, nonzero_sqrt, safe_divide, tiny
+
+
+class Pinhole(CameraModel):
+    """The pinhole (perspective) camera, parameters ``[fx, fy, cx, cy]``.
+
+    Projection ``u = fx x / z + cx``, ``v = fy y / z + cy``, valid for points in front of the
+    camera (``z`` above a relative epsilon of ``|P|``, so the result stays bounded).
+    Unprojection ``(mx, my, 1) / |(mx, my, 1)|`` is valid everywhere.
+
+    Args:
+        fx, fy: focal lengths in pixels, > 0.
+        cx, cy: principal point in pixels (the centre of the top-left pixel is (0, 0)).
+        size: optional image size ``(width, height)``.
+        dtype, device: of the parameter tensor (default: from tensor arguments, else torch's
+            default dtype on the CPU).
+
+    Example:
+        >>> from unicam import Pinhole
+        >>> cam = Pinhole(458.654, 457.296, 367.215, 248.375, size=(752, 480))
+        >>> pixels, valid = cam.project(torch.tensor([[0.1, -0.2, 1.0], [0.0, 0.0, -1.0]]))
+        >>> pixels[0], valid
+        (tensor([413.0804, 156.9158]), tensor([ True, False]))
+    """
+
+    name = "pinhole"
+    param_names = ("fx", "fy", "cx", "cy")
+
+    def __init__(
+        self,
+        fx: Any,
+        fy: Any,
+        cx: Any,
+        cy: Any,
+        *,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(fx, fy, cx, cy, size=size, dtype=dtype, device=device)
+
+    @classmethod
+    def _project(cls, extra, x, y, z):
+        d, nonzero = nonzero_sqrt(x * x + y * y + z * z, tiny(x.dtype))
+        valid = nonzero & (z > epsilon(x.dtype) * d)
+        return safe_divide(x, z, valid), safe_divide(y, z, valid), valid
+
+    @classmethod
+    def _unproject(cls, extra, mx, my):
+        norm = torch.sqrt(mx * mx + my * my + 1)
+        return mx / norm, my / norm, 1 / norm, torch.ones_like(mx, dtype=torch.bool)

@@ -1,0 +1,97 @@
+"""The Unified Camera Model (UCM) in Usenko's alpha form.
+
+The two helpers here are the core shared by the whole unified family: EUCM changes the norm
+``d`` and scales ``r^2`` by beta, DS applies UCM to a point shifted along z.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from ..base import Bound, CameraModel, epsilon, nonzero_sqrt, safe_divide, tiny
+
+
+def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):
+    """``(x, y) / (alpha d + (1 - alpha) z)`` and the exact domain ``z > -w1 d``.
+
+    With ``w1 = alpha / (1 - alpha)`` for alpha <= 0.5 and ``(1 - alpha) / alpha`` above, the
+    condition multiplies out to ``max(alpha, 1 - alpha) z + min(alpha, 1 - alpha) d > 0``, which
+    needs no division and so no special case at alpha = 0 or 1. A relative margin of one
+    machine epsilon keeps the denominator (which vanishes on the boundary for alpha <= 0.5)
+    bounded away from zero.
+    """
+    high = torch.maximum(alpha, 1 - alpha)
+    low = 1 - high
+    valid = nonzero & (high * z + low * d > epsilon(z.dtype) * d)
+    denominator = alpha * d + (1 - alpha) * z
+    return safe_divide(x, denominator, valid), safe_divide(y, denominator, valid), valid
+
+
+def unified_mz(alpha: Tensor, r2: Tensor) -> tuple[Tensor, Tensor]:
+    """``mz = (1 - alpha^2 r2) / (alpha sqrt(1 - (2 alpha - 1) r2) + 1 - alpha)`` and its domain.
+
+    Valid where the square root's argument is positive: always for alpha <= 0.5, inside the
+    circle ``r2 < 1 / (2 alpha - 1)`` above. ``r2`` is the *unscaled* squared radius (Basalt
+    tests the ``(1 - alpha)``-scaled one, which admits pixels outside the circle).
+    """
+    root_arg = 1 - (2 * alpha - 1) * r2
+    valid = root_arg > 0
+    root = torch.sqrt(torch.where(valid, root_arg, torch.ones_like(root_arg)))
+    return (1 - alpha * alpha * r2) / (alpha * root + 1 - alpha), valid
+
+
+class UCM(CameraModel):
+    """The Unified Camera Model, parameters ``[fx, fy, cx, cy, alpha]``.
+
+    Projection ``u = fx x / (alpha d + (1 - alpha) z) + cx`` with ``d = |P|``, valid for
+    ``z > -w1 d``. It equals Geyer's / Mei's form with ``xi = alpha / (1 - alpha)`` and focal
+    ``f / (1 - alpha)``. ``alpha = 0`` is the pinhole; ``alpha > 0.5`` sees past 180 degrees.
+
+    Args:
+        fx, fy: focal lengths in pixels, > 0.
+        cx, cy: principal point in pixels.
+        alpha: in [0, 1].
+        size, dtype, device: as for every model (see ``Pinhole``).
+
+    Example:
+        >>> from unicam import UCM
+        >>> cam = UCM(235.4, 245.1, 186.5, 132.6, alpha=0.65, size=(384, 256))
+        >>> rays, valid = cam.unproject(torch.tensor([[186.5, 132.6], [0.0, 0.0]]))
+        >>> rays[0], valid
+        (tensor([0., 0., 1.]), tensor([True, True]))
+    """
+
+    name = "ucm"
+    param_names = ("fx", "fy", "cx", "cy", "alpha")
+    bounds = {"alpha": Bound(0.0, 1.0)}
+
+    def __init__(
+        self,
+        fx: Any,
+        fy: Any,
+        cx: Any,
+        cy: Any,
+        alpha: Any,
+        *,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(fx, fy, cx, cy, alpha, size=size, dtype=dtype, device=device)
+
+    @classmethod
+    def _project(cls, extra, x, y, z):
+        (alpha,) = extra
+        d, nonzero = nonzero_sqrt(x * x + y * y + z * z, tiny(x.dtype))
+        return unified_project(alpha, x, y, z, d, nonzero)
+
+    @classmethod
+    def _unproject(cls, extra, mx, my):
+        (alpha,) = extra
+        mz, valid = unified_mz(alpha, mx * mx + my * my)
+        norm = torch.sqrt(mx * mx + my * my + mz * mz)
+        return mx / norm, my / norm, mz / norm, valid
