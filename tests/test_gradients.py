@@ -1,0 +1,145 @@
+"""Gradients: against finite differences where valid, finite (and zero where masked) elsewhere."""
+
+import math
+
+import pytest
+import torch
+from hypothesis import given
+from hypothesis import strategies as st
+from models_spec import F64, SPEC_IDS, SPECS, directions
+
+EDGE_EXTRAS = {
+    "pinhole": [()],
+    "ucm": [(0.0,), (0.5,), (1.0,), (0.75,)],
+    "eucm": [(0.0, 1e-9), (0.5, 1e-9), (1.0, 1.0), (0.7, 1e-9), (0.5, 50.0), (1.0, 1e-9)],
+    "ds": [(-1.0, 0.0), (1.0, 0.0), (-1.0, 1.0), (1.0, 1.0), (1.0, 0.5), (0.0, 0.5), (0.9, 0.7)],
+}
+
+# The origin, the axes both ways, points just either side of z = 0, tiny and large points.
+EDGE_POINTS = torch.tensor(
+    [
+        [0.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, -1.0],
+        [1.0, 0.0, 0.0],
+        [0.0, -1.0, 0.0],
+        [1.0, 1.0, -1e-12],
+        [1.0, 1.0, 1e-12],
+        [1e-30, 0.0, 0.0],
+        [0.0, 0.0, -1e-30],
+        [3.0, -2.0, -5.0],
+        [1e8, 1e8, 1.0],
+    ],
+    dtype=F64,
+)
+
+
+def edge_pixels(camera):
+    """The principal point, far outside, and each side of the unprojection circle."""
+    fx, fy, cx, cy = camera.params[:4].tolist()
+    extra = camera.params[4:].tolist()
+    alpha = extra[-1] if camera.name == "ds" else (extra[0] if extra else 0.0)
+    beta = extra[1] if camera.name == "eucm" else 1.0
+    radii = [0.0, 1.0, 1e6]
+    if alpha > 0.5:
+        r = math.sqrt(1 / ((2 * alpha - 1) * beta))
+        radii += [r, r * (1 - 1e-12), r * (1 + 1e-12), r * 2]
+    r = torch.tensor(radii, dtype=F64)
+    return torch.stack((fx * r + cx, fy * r * 0.0 + cy), -1)
+
+
+def edge_cameras():
+    for spec in SPECS:
+        for extra in EDGE_EXTRAS[spec.name]:
+            yield pytest.param(spec, extra, id=f"{spec.name}-{extra}")
+
+
+def check_finite_and_masked(camera_params, inputs, outputs, valid):
+    loss = torch.where(valid[..., None], outputs, torch.zeros_like(outputs)).sum()
+    grad_in, grad_params = torch.autograd.grad(loss, (inputs, camera_params), retain_graph=True)
+    assert torch.isfinite(outputs).all()
+    assert torch.isfinite(grad_in).all() and torch.isfinite(grad_params).all()
+    assert (grad_in[~valid] == 0).all()
+    # and the unmasked outputs have finite gradients too
+    grad_in, grad_params = torch.autograd.grad(outputs.sum(), (inputs, camera_params))
+    assert torch.isfinite(grad_in).all() and torch.isfinite(grad_params).all()
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["f64", "f32"])
+@pytest.mark.parametrize(("spec", "extra"), list(edge_cameras()))
+def test_finite_everywhere_on_edge_cases(spec, extra, dtype):
+    params = torch.tensor([300.0, 310.0, 320.0, 240.0, *extra], dtype=F64).to(dtype)
+    params.requires_grad_(True)
+    camera = spec.model.from_params(params)
+    points = EDGE_POINTS.to(dtype).requires_grad_(True)
+    pixels, valid = camera.project(points)
+    check_finite_and_masked(params, points, pixels, valid)
+    assert not valid[0], "the origin has no projection"
+    pixels_in = edge_pixels(camera.detach().to(F64)).to(dtype).requires_grad_(True)
+    rays, valid = camera.unproject(pixels_in)
+    check_finite_and_masked(params, pixels_in, rays, valid)
+
+
+finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
+any_point = st.tuples(finite, finite, finite) | st.sampled_from(EDGE_POINTS.tolist())
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
+@given(
+    data=st.data(),
+    points=st.lists(any_point, min_size=1, max_size=8),
+    pixel=st.tuples(finite, finite),
+)
+def test_finite_everywhere_on_arbitrary_inputs(spec, data, points, pixel):
+    extra = data.draw(spec.extra(), label="extra")
+    params = torch.tensor([300.0, 310.0, 320.0, 240.0, *extra], dtype=F64, requires_grad=True)
+    camera = spec.model.from_params(params)
+    points = torch.tensor(points, dtype=F64, requires_grad=True)
+    pixels, valid = camera.project(points)
+    check_finite_and_masked(params, points, pixels, valid)
+    pixels_in = torch.tensor([pixel], dtype=F64) * 10
+    pixels_in.requires_grad_(True)
+    rays, valid = camera.unproject(pixels_in)
+    check_finite_and_masked(params, pixels_in, rays, valid)
+
+
+def reference_cases():
+    for spec in SPECS:
+        yield pytest.param(spec, spec.euroc[4:], id=f"{spec.name}-euroc")
+        for extra in EDGE_EXTRAS[spec.name][-2:]:
+            if spec.name == "ds" and abs(extra[0]) == 1:
+                continue
+            yield pytest.param(spec, extra, id=f"{spec.name}-{extra}")
+
+
+@pytest.mark.parametrize(("spec", "extra"), list(reference_cases()))
+def test_gradcheck_project(spec, extra):
+    linear = torch.tensor([300.0, 310.0, 320.0, 240.0], dtype=F64)
+    params = torch.cat((linear, torch.tensor(extra, dtype=F64))).requires_grad_(True)
+    limit = min(spec.half_angle(*extra), math.pi) - 0.05
+    theta = torch.linspace(0.01, limit, 6, dtype=F64)
+    points = (directions(theta, torch.linspace(0.3, 5.0, 6, dtype=F64)) * 2.5).requires_grad_(True)
+    _, valid = spec.model.from_params(params.detach()).project(points.detach())
+    assert valid.all()
+
+    def project(points, params):
+        return spec.model.from_params(params, check=False).project(points)[0]
+
+    assert torch.autograd.gradcheck(project, (points, params), eps=1e-6, atol=1e-5, rtol=1e-4)
+
+
+@pytest.mark.parametrize(("spec", "extra"), list(reference_cases()))
+def test_gradcheck_unproject(spec, extra):
+    linear = torch.tensor([300.0, 310.0, 320.0, 240.0], dtype=F64)
+    params = torch.cat((linear, torch.tensor(extra, dtype=F64))).requires_grad_(True)
+    r2_max = spec.r2_max(*extra)
+    r_top = min(math.sqrt(r2_max) * 0.95, 3.0) if math.isfinite(r2_max) else 3.0
+    r = torch.linspace(0.0, r_top, 6, dtype=F64)
+    phi = torch.linspace(0.3, 5.0, 6, dtype=F64)
+    pixels = torch.stack((300 * r * torch.cos(phi) + 320, 310 * r * torch.sin(phi) + 240), -1)
+    pixels.requires_grad_(True)
+
+    def unproject(pixels, params):
+        return spec.model.from_params(params, check=False).unproject(pixels)[0]
+
+    assert torch.autograd.gradcheck(unproject, (pixels, params), eps=1e-6, atol=1e-5, rtol=1e-4)
