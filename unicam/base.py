@@ -462,7 +462,8 @@ class CameraModel:
         x, y, z = points.unbind(-1)
         mx, my, valid = self._project(tuple(extra), x, y, z)
         pixels = torch.stack((fx * mx + cx, fy * my + cy), dim=-1)
-        return pixels.to(out_dtype), valid
+        # A mask that depends on the points alone (the pinhole's) still gets the full shape.
+        return pixels.to(out_dtype), valid.expand(pixels.shape[:-1])
 
     def unproject(self, pixels: Tensor) -> tuple[Tensor, Tensor]:
         """Unproject pixels to unit-norm rays (bearing vectors) in the camera frame.
@@ -484,7 +485,8 @@ class CameraModel:
         (fx, fy, cx, cy, *extra), pixels, out_dtype = self._prepare(pixels, 2, "pixels")
         u, v = pixels.unbind(-1)
         rx, ry, rz, valid = self._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
-        return torch.stack((rx, ry, rz), dim=-1).to(out_dtype), valid
+        rays = torch.stack((rx, ry, rz), dim=-1).to(out_dtype)
+        return rays, valid.expand(rays.shape[:-1])
 
     def project_depth(self, points: Tensor, kind: str = "z") -> tuple[Tensor, Tensor, Tensor]:
         """Project points and return their depth too.
@@ -700,23 +702,39 @@ class CameraModel:
             tensor(90.)
         """
         width, height = self._image_size(size, "fov")
-        t = torch.linspace(0.0, 1.0, samples, dtype=torch.float64, device=self.device)
+        camera = self.detach().to(torch.float64)
         lines = [
             ((-0.5, (height - 1) / 2), (width - 0.5, (height - 1) / 2)),
             (((width - 1) / 2, -0.5), ((width - 1) / 2, height - 0.5)),
             ((-0.5, -0.5), (width - 0.5, height - 0.5)),
         ]
-        camera = self.detach().to(torch.float64)
+        t = torch.linspace(0.0, 1.0, samples, dtype=torch.float64, device=self.device)
+        t = t.expand(*self.batch_shape, samples)
         result = []
         for (u0, v0), (u1, v1) in lines:
-            pixels = torch.stack((u0 + (u1 - u0) * t, v0 + (v1 - v0) * t), -1)
-            rays, valid = camera.unproject(pixels)
-            theta = torch.atan2(rays[..., :2].norm(dim=-1), rays[..., 2])
-            # The outermost valid sample at each end of the line.
+
+            def unproject(t, u0=u0, v0=v0, u1=u1, v1=v1):
+                pixels = torch.stack((u0 + (u1 - u0) * t, v0 + (v1 - v0) * t), -1)
+                return camera.unproject(pixels)
+
+            rays, valid = unproject(t)
             index = torch.arange(samples, device=self.device).expand(valid.shape)
             first = torch.where(valid, index, samples).amin(-1, keepdim=True).clamp(max=samples - 1)
             last = torch.where(valid, index, -1).amax(-1, keepdim=True).clamp(min=0)
-            spread = theta.gather(-1, first) + theta.gather(-1, last)
+            # Where the valid region ends inside the image (a fisheye circle), bisect between
+            # the outermost valid sample and its invalid neighbour: the angle changes fastest
+            # right at that edge, so the sample grid alone would fall short.
+            ends = []
+            for inner, step in ((first, -1), (last, 1)):
+                outer = (inner + step).clamp(0, samples - 1)
+                good, bad = t.gather(-1, inner), t.gather(-1, outer)
+                for _ in range(48):
+                    middle = 0.5 * (good + bad)
+                    ok = unproject(middle)[1]
+                    good, bad = torch.where(ok, middle, good), torch.where(ok, bad, middle)
+                ray = unproject(good)[0]
+                ends.append(torch.atan2(ray[..., :2].norm(dim=-1), ray[..., 2]))
+            spread = ends[0] + ends[1]
             spread = torch.where(valid.any(-1, keepdim=True), spread, torch.zeros_like(spread))
             result.append(spread[..., 0])
         return torch.rad2deg(torch.stack(result, -1)).to(self.dtype)
