@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+
 from models_spec import F64, SPEC_IDS, SPECS
 
 B, N, H, W = 3, 5, 4, 6

@@ -6,8 +6,8 @@ import pytest
 import torch
 from hypothesis import given
 from hypothesis import strategies as st
-from models_spec import F64, SPEC_IDS, SPECS, directions
 
+from models_spec import F64, SPEC_IDS, SPECS, directions
 from unicam import EUCM, UCM, Pinhole
 
 seeds = st.integers(0, 2**31 - 1)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 import torch
-from models_spec import F64, SPEC_IDS, SPECS
 
+from models_spec import F64, SPEC_IDS, SPECS
 from unicam import DS, EUCM, UCM, Pinhole, get_model
 
 

@@ -6,6 +6,7 @@ import pytest
 import torch
 from hypothesis import given
 from hypothesis import strategies as st
+
 from models_spec import F64, SPEC_IDS, SPECS, directions
 
 EDGE_EXTRAS = {

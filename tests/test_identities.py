@@ -5,8 +5,8 @@ import pytest
 import torch
 from hypothesis import given
 from hypothesis import strategies as st
-from models_spec import F64, linear_params
 
+from models_spec import F64, linear_params
 from unicam import DS, EUCM, UCM, Pinhole
 
 cv2 = pytest.importorskip("cv2")

@@ -21,11 +21,15 @@ class DS(CameraModel):
     alpha = 0.7 it reaches 169.8 degrees, not 145.8). ``xi = 0`` is exactly UCM.
 
     Args:
-        fx, fy: focal lengths in pixels, > 0.
-        cx, cy: principal point in pixels.
+        fx: focal length in x, in pixels, > 0.
+        fy: focal length in y, in pixels, > 0.
+        cx: principal point x in pixels.
+        cy: principal point y in pixels.
         xi: in [-1, 1].
         alpha: in [0, 1].
-        size, dtype, device: as for every model (see ``Pinhole``).
+        size: optional image size ``(width, height)``.
+        dtype: of the parameter tensor (see ``Pinhole``).
+        device: of the parameter tensor (see ``Pinhole``).
 
     Example:
         >>> from unicam import DS

@@ -20,11 +20,15 @@ class EUCM(CameraModel):
     ``r^2 < 1 / ((2 alpha - 1) beta)`` (everywhere for alpha <= 0.5).
 
     Args:
-        fx, fy: focal lengths in pixels, > 0.
-        cx, cy: principal point in pixels.
+        fx: focal length in x, in pixels, > 0.
+        fy: focal length in y, in pixels, > 0.
+        cx: principal point x in pixels.
+        cy: principal point y in pixels.
         alpha: in [0, 1].
         beta: > 0.
-        size, dtype, device: as for every model (see ``Pinhole``).
+        size: optional image size ``(width, height)``.
+        dtype: of the parameter tensor (see ``Pinhole``).
+        device: of the parameter tensor (see ``Pinhole``).
 
     Example:
         >>> from unicam import EUCM

@@ -18,11 +18,14 @@ class Pinhole(CameraModel):
     Unprojection ``(mx, my, 1) / |(mx, my, 1)|`` is valid everywhere.
 
     Args:
-        fx, fy: focal lengths in pixels, > 0.
-        cx, cy: principal point in pixels (the centre of the top-left pixel is (0, 0)).
+        fx: focal length in x, in pixels, > 0.
+        fy: focal length in y, in pixels, > 0.
+        cx: principal point x in pixels (the centre of the top-left pixel is (0, 0)).
+        cy: principal point y in pixels.
         size: optional image size ``(width, height)``.
-        dtype, device: of the parameter tensor (default: from tensor arguments, else torch's
-            default dtype on the CPU).
+        dtype: of the parameter tensor (default: promoted from tensor arguments, else torch's
+            default dtype).
+        device: of the parameter tensor (default: that of tensor arguments, else the CPU).
 
     Example:
         >>> from unicam import Pinhole

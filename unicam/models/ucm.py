@@ -52,10 +52,14 @@ class UCM(CameraModel):
     ``f / (1 - alpha)``. ``alpha = 0`` is the pinhole; ``alpha > 0.5`` sees past 180 degrees.
 
     Args:
-        fx, fy: focal lengths in pixels, > 0.
-        cx, cy: principal point in pixels.
+        fx: focal length in x, in pixels, > 0.
+        fy: focal length in y, in pixels, > 0.
+        cx: principal point x in pixels.
+        cy: principal point y in pixels.
         alpha: in [0, 1].
-        size, dtype, device: as for every model (see ``Pinhole``).
+        size: optional image size ``(width, height)``.
+        dtype: of the parameter tensor (see ``Pinhole``).
+        device: of the parameter tensor (see ``Pinhole``).
 
     Example:
         >>> from unicam import UCM

@@ -1,0 +1,209 @@
+#!/usr/bin/env python3
+"""The way in: set up a development environment for unicam and run the demo or the checks.
+
+    python3 dev.py run     # the camera-model demo table (examples/demo_models.py)
+    python3 dev.py test    # ruff check, ruff format --check, pytest, mkdocs build --strict
+
+Standard library only, so it runs on any Python 3.10+ with pip. It creates (or reuses) a
+virtual environment in .venv beside this file and installs the project into it with
+``pip install -c constraints.txt -e ".[dev]"``. The install is skipped while a stamp in .venv
+(a hash of pyproject.toml and constraints.txt) matches and ``import unicam`` works; edit either
+file, or delete .venv, to reinstall. Extra arguments after ``test`` go to pytest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent
+VENV = ROOT / ".venv"
+STAMP = VENV / "unicam-dev.stamp"
+INPUTS = ("pyproject.toml", "constraints.txt")
+DEMO = Path("examples") / "demo_models.py"
+ENV = {
+    "PYTHONHASHSEED": "0",
+    "MPLBACKEND": "Agg",
+    "PIP_DISABLE_PIP_VERSION_CHECK": "1",
+    # mkdocs-material prints a multi-line end-of-life banner on every build otherwise.
+    "NO_MKDOCS_2_WARNING": "1",
+}
+
+
+def say(message: str) -> None:
+    print(f"dev.py: {message}", file=sys.stderr, flush=True)
+
+
+def venv_python() -> Path:
+    if os.name == "nt":
+        return VENV / "Scripts" / "python.exe"
+    return VENV / "bin" / "python"
+
+
+def environment() -> dict[str, str]:
+    env = dict(os.environ)
+    env.update(ENV)
+    # Leave no trace of an activated environment that is not ours.
+    env.pop("PYTHONHOME", None)
+    env["VIRTUAL_ENV"] = str(VENV)
+    env["PATH"] = str(venv_python().parent) + os.pathsep + env.get("PATH", "")
+    return env
+
+
+def call(command: list[str], quiet: bool = False) -> int:
+    """Run ``command`` in the repository root; the exit code (output hidden if ``quiet``)."""
+    output = subprocess.DEVNULL if quiet else None
+    try:
+        return subprocess.call(command, cwd=ROOT, env=environment(), stdout=output, stderr=output)
+    except OSError as error:
+        if quiet:
+            return 1
+        say(f"cannot run {command[0]}: {error}")
+        return 127
+
+
+def inputs_hash() -> str:
+    digest = hashlib.sha256()
+    for name in INPUTS:
+        path = ROOT / name
+        digest.update(name.encode() + b"\0")
+        digest.update(path.read_bytes() if path.exists() else b"<missing>")
+        digest.update(b"\0")
+    return digest.hexdigest()
+
+
+def venv_works() -> bool:
+    python = venv_python()
+    return python.exists() and call([str(python), "-c", "import sys"], quiet=True) == 0
+
+
+def unicam_importable() -> bool:
+    """``import unicam`` works in the venv and finds this checkout (not a stale copy)."""
+    check = (
+        "import pathlib, sys, unicam; "
+        "sys.exit(pathlib.Path(unicam.__file__).resolve().parent.parent "
+        f"!= pathlib.Path({str(ROOT)!r}))"
+    )
+    # -I: isolated, so the checkout's own unicam/ in the working directory does not count.
+    return call([str(venv_python()), "-I", "-c", check], quiet=True) == 0
+
+
+def create_venv() -> None:
+    if VENV.exists():
+        say(f"recreating {VENV.name} (its python does not run)")
+    else:
+        say(f"creating {VENV.name} with {sys.executable} (Python {sys.version.split()[0]})")
+    base = [sys.executable, "-m", "venv", "--clear"]
+    if subprocess.call([*base, str(VENV)], cwd=ROOT) == 0 and venv_works():
+        return
+    # Some distributions ship Python without ensurepip (Debian's python3-venv): make the venv
+    # without pip and let the system pip install pip into it.
+    say("python -m venv failed; retrying without ensurepip, bootstrapping pip with the system pip")
+    if subprocess.call([*base, "--without-pip", str(VENV)], cwd=ROOT) != 0 or not venv_works():
+        sys.exit(f"dev.py: could not create {VENV}; install your Python's venv module")
+    pip = [sys.executable, "-m", "pip", "--python", str(venv_python()), "install", "pip"]
+    if subprocess.call(pip, cwd=ROOT) != 0:
+        sys.exit(f"dev.py: could not install pip into {VENV}; install your Python's venv module")
+
+
+def ensure_env() -> Path:
+    """Create or reuse .venv with the project installed; return the venv's python."""
+    if sys.version_info < (3, 10):  # noqa: UP036 -- this script may be run by any python3
+        sys.exit(f"dev.py: unicam needs Python 3.10+, this is {sys.version.split()[0]}")
+    if not venv_works():
+        create_venv()
+    python = venv_python()
+    wanted = inputs_hash()
+    current = STAMP.read_text().strip() if STAMP.exists() else None
+    if current == wanted and unicam_importable():
+        return python
+    if current is None:
+        reason = "new environment"
+    elif current != wanted:
+        reason = "pyproject.toml or constraints.txt changed"
+    else:
+        reason = "import unicam failed, or found another checkout"
+    say(f"installing unicam[dev] into {VENV.name} ({reason}); the first time takes a few minutes")
+    STAMP.unlink(missing_ok=True)
+    pip = [str(python), "-m", "pip", "install"]
+    # Editable installs from pyproject.toml alone need pip >= 21.3 (PEP 660).
+    code = call([*pip, "--quiet", "pip>=21.3"])
+    if code == 0:
+        code = call([*pip, "--quiet", "-c", "constraints.txt", "-e", ".[dev]"])
+    if code != 0:
+        sys.exit(code)
+    if not unicam_importable():
+        say("installed, but `import unicam` still fails in .venv")
+        sys.exit(1)
+    STAMP.write_text(wanted + "\n")
+    say("environment ready")
+    return python
+
+
+def run(python: Path, args: list[str]) -> int:
+    say(f"running {DEMO.as_posix()}")
+    return call([str(python), str(DEMO), *args])
+
+
+def test(python: Path, pytest_args: list[str]) -> int:
+    with tempfile.TemporaryDirectory(prefix="unicam-site-") as site:
+        steps = [
+            ("ruff check .", ["-m", "ruff", "check", "."]),
+            ("ruff format --check .", ["-m", "ruff", "format", "--check", "."]),
+            (" ".join(["pytest", *pytest_args]), ["-m", "pytest", *pytest_args]),
+            ("mkdocs build --strict", ["-m", "mkdocs", "build", "--strict", "--site-dir", site]),
+        ]
+        for title, command in steps:
+            say(f"==> {title}")
+            code = call([str(python), *command])
+            if code != 0:
+                say(f"FAILED: {title} (exit code {code})")
+                return code
+    say("all checks passed")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    main = argparse.ArgumentParser(
+        prog="dev.py",
+        description="Set up .venv (pip install -c constraints.txt -e '.[dev]', skipped when "
+        "nothing changed) and run one of the commands below.",
+    )
+    commands = main.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    commands.add_parser(
+        "run",
+        help="the main job: the camera-model demo table (examples/demo_models.py)",
+        description="Run examples/demo_models.py with the venv's python.",
+    )
+    commands.add_parser(
+        "test",
+        help="the test suite, lint and the docs build; extra arguments go to pytest",
+        description="Run, stopping at the first failure: ruff check ., ruff format --check ., "
+        "python -m pytest [PYTEST_ARGS...], mkdocs build --strict (into a temporary folder).",
+        usage="dev.py test [PYTEST_ARGS...]",
+    )
+    return main
+
+
+def main(argv: list[str]) -> int:
+    # Everything after `test` belongs to pytest (argparse would try to read `-k expr` itself);
+    # only `test -h` / `test --help` stay with argparse.
+    if argv[:1] == ["test"] and argv[1:] not in (["-h"], ["--help"]):
+        pytest_args = argv[2:] if argv[1:2] == ["--"] else argv[1:]
+        return test(ensure_env(), pytest_args)
+    args = parser().parse_args(argv)
+    if args.command == "run":
+        return run(ensure_env(), [])
+    return test(ensure_env(), [])
+
+
+if __name__ == "__main__":
+    try:
+        sys.exit(main(sys.argv[1:]))
+    except KeyboardInterrupt:
+        sys.exit(130)

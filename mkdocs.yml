@@ -1,0 +1,35 @@
+site_name: unicam
+site_description: Batched, differentiable camera models for PyTorch
+repo_name: unicam
+
+theme:
+  name: material
+  features:
+    - content.code.copy
+
+nav:
+  - Home: index.md
+  - API reference: api.md
+
+markdown_extensions:
+  - admonition
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+  - pymdownx.snippets:
+      # Relative to the working directory: run mkdocs from the repository root (dev.py does).
+      base_path: ["."]
+      check_paths: true
+
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            show_source: false
+            docstring_style: google
+            members_order: source
+            show_root_heading: true
