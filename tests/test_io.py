@@ -516,6 +516,21 @@ def test_kalibr_opencv_header_and_yaml12_floats(tmp_path):
     assert yaml.safe_load("a: 1e-05")["a"] == "1e-05"  # PyYAML's own loader is left alone
 
 
+def test_opencv_filestorage_yaml(tmp_path):
+    # OpenCV's FileStorage: "%YAML:1.0", a document start, and !!opencv-matrix mappings.
+    text = (
+        "%YAML:1.0\n---\n"
+        + kalibr_single("pinhole", [458.654, 457.296, 367.215, 248.375])
+        + "K: !!opencv-matrix\n   rows: 1\n   cols: 2\n   dt: d\n   data: [ 1., 2. ]\n"
+    )
+    cam, meta = io.load(write(tmp_path / "opencv.yaml", text), with_metadata=True)
+    assert isinstance(cam, Pinhole)
+    assert meta.file == {"K": {"rows": 1, "cols": 2, "dt": "d", "data": [1.0, 2.0]}}
+    broken = write(tmp_path / "broken.yaml", "%YAML:1.0\ncam0: [1, 2\n")
+    with pytest.raises(io.CalibrationError, match=r"not valid YAML: .*\(line 3, column 1\)"):
+        io.load(broken)  # line numbers still count the header line
+
+
 def test_kalibr_single_camera_gives_a_camera(tmp_path):
     cam = io.load(
         write(tmp_path / "c.yaml", kalibr_single("pinhole", [500.0, 501.0, 320.0, 240.0]))
