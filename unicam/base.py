@@ -249,7 +249,7 @@ class CameraModel:
         """
         params = self._params.detach()
         for index, name in enumerate(self.param_names):
-            bound = self.bounds.get(name, POSITIVE if name in ("fx", "fy") else FINITE)
+            bound = self.bound(name)
             bad = bound.outside(params[..., index])
             if bool(bad.any()):
                 where = torch.nonzero(bad)[0].tolist()
@@ -259,6 +259,46 @@ class CameraModel:
                     f"{type(self).__name__} parameter {name} must be {self._describe(bound)}"
                     f", got {value:.6g}{at}"
                 )
+
+    @classmethod
+    def bound(cls, name: str) -> Bound:
+        """The interval parameter ``name`` must lie in (focal lengths > 0, others finite unless
+        the model says more).
+
+        Example:
+            >>> from unicam import EUCM
+            >>> EUCM.bound("beta").describe(), EUCM.bound("cx").describe()
+            ('> 0', 'finite')
+        """
+        if name not in cls.param_names:
+            raise ValueError(
+                f"{cls.__name__} has no parameter {name!r}; it has {list(cls.param_names)}"
+            )
+        return cls.bounds.get(name, POSITIVE if name in ("fx", "fy") else FINITE)
+
+    @classmethod
+    def default_extra(cls) -> tuple[float, ...]:
+        """Neutral values of the parameters after ``fx, fy, cx, cy``: the middle of a bounded
+        interval, 1 for a positive one, 0 for an unbounded one. That is alpha 0.5, beta 1,
+        xi 0 and zero distortion: the starting point of fits and of self-calibration.
+
+        Example:
+            >>> from unicam import DS
+            >>> DS.default_extra()
+            (0.0, 0.5)
+        """
+        values = []
+        for name in cls.param_names[4:]:
+            bound = cls.bound(name)
+            if math.isfinite(bound.low) and math.isfinite(bound.high):
+                values.append((bound.low + bound.high) / 2)
+            elif math.isfinite(bound.low):
+                values.append(bound.low + 1.0)
+            elif math.isfinite(bound.high):
+                values.append(bound.high - 1.0)
+            else:
+                values.append(0.0)
+        return tuple(values)
 
     @staticmethod
     def _describe(bound: Bound) -> str:
