@@ -76,12 +76,18 @@ def nonzero_sqrt(squared: Tensor, eps: float) -> tuple[Tensor, Tensor]:
     backward pass finite (a ``where`` on the output alone still propagates NaN).
     """
     nonzero = squared > eps
-    return torch.sqrt(torch.where(nonzero, squared, torch.ones_like(squared))), nonzero
+    return torch.sqrt(torch.where(nonzero, squared, 1.0)), nonzero
 
 
 def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
     """``numerator / denominator`` where ``ok``, ``numerator`` elsewhere, NaN-free both ways."""
-    return numerator / torch.where(ok, denominator, torch.ones_like(denominator))
+    return numerator / torch.where(ok, denominator, 1.0)
+
+
+def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
+    """``1 / denominator`` where ``ok``, 1 elsewhere, NaN-free both ways (one division for
+    several numerators)."""
+    return 1.0 / torch.where(ok, denominator, 1.0)
 
 
 def tiny(dtype: torch.dtype) -> float:

@@ -78,7 +78,7 @@ class DS(CameraModel):
         # centre lies on the sphere and s can be 0; those pixels see no point.
         root_arg = mz * mz + (1 - xi * xi) * r2
         positive = root_arg > 0
-        root = torch.sqrt(torch.where(positive, root_arg, torch.ones_like(root_arg)))
-        s = (mz * xi + torch.where(positive, root, torch.zeros_like(root))) / (mz * mz + r2)
+        root = torch.sqrt(torch.where(positive, root_arg, 1.0))
+        s = (mz * xi + torch.where(positive, root, 0.0)) / (mz * mz + r2)
         valid = valid & (s > 0)
         return s * mx, s * my, s * mz - xi, valid

@@ -68,5 +68,5 @@ class EUCM(CameraModel):
         alpha, beta = extra
         r2 = mx * mx + my * my
         mz, valid = unified_mz(alpha, beta * r2)
-        norm = torch.sqrt(r2 + mz * mz)
-        return mx / norm, my / norm, mz / norm, valid
+        inverse = torch.rsqrt(r2 + mz * mz)
+        return mx * inverse, my * inverse, mz * inverse, valid

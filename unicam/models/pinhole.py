@@ -7,7 +7,7 @@ from typing import Any
 
 import torch
 
-from ..base import CameraModel, epsilon, nonzero_sqrt, safe_divide, tiny
+from ..base import CameraModel, epsilon, nonzero_sqrt, safe_reciprocal, tiny
 
 
 class Pinhole(CameraModel):
@@ -55,9 +55,10 @@ class Pinhole(CameraModel):
     def _project(cls, extra, x, y, z):
         d, nonzero = nonzero_sqrt(x * x + y * y + z * z, tiny(x.dtype))
         valid = nonzero & (z > epsilon(x.dtype) * d)
-        return safe_divide(x, z, valid), safe_divide(y, z, valid), valid
+        inverse = safe_reciprocal(z, valid)
+        return x * inverse, y * inverse, valid
 
     @classmethod
     def _unproject(cls, extra, mx, my):
-        norm = torch.sqrt(mx * mx + my * my + 1)
-        return mx / norm, my / norm, 1 / norm, torch.ones_like(mx, dtype=torch.bool)
+        inverse = torch.rsqrt(mx * mx + my * my + 1)
+        return mx * inverse, my * inverse, inverse, torch.ones_like(mx, dtype=torch.bool)

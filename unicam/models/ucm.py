@@ -12,7 +12,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import Bound, CameraModel, epsilon, nonzero_sqrt, safe_divide, tiny
+from ..base import Bound, CameraModel, epsilon, nonzero_sqrt, safe_reciprocal, tiny
 
 
 def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):
@@ -27,8 +27,8 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     high = torch.maximum(alpha, 1 - alpha)
     low = 1 - high
     valid = nonzero & (high * z + low * d > epsilon(z.dtype) * d)
-    denominator = alpha * d + (1 - alpha) * z
-    return safe_divide(x, denominator, valid), safe_divide(y, denominator, valid), valid
+    inverse = safe_reciprocal(alpha * d + (1 - alpha) * z, valid)
+    return x * inverse, y * inverse, valid
 
 
 def unified_mz(alpha: Tensor, r2: Tensor) -> tuple[Tensor, Tensor]:
@@ -40,7 +40,7 @@ def unified_mz(alpha: Tensor, r2: Tensor) -> tuple[Tensor, Tensor]:
     """
     root_arg = 1 - (2 * alpha - 1) * r2
     valid = root_arg > 0
-    root = torch.sqrt(torch.where(valid, root_arg, torch.ones_like(root_arg)))
+    root = torch.sqrt(torch.where(valid, root_arg, 1.0))
     return (1 - alpha * alpha * r2) / (alpha * root + 1 - alpha), valid
 
 
@@ -97,5 +97,5 @@ class UCM(CameraModel):
     def _unproject(cls, extra, mx, my):
         (alpha,) = extra
         mz, valid = unified_mz(alpha, mx * mx + my * my)
-        norm = torch.sqrt(mx * mx + my * my + mz * mz)
-        return mx / norm, my / norm, mz / norm, valid
+        inverse = torch.rsqrt(mx * mx + my * my + mz * mz)
+        return mx * inverse, my * inverse, mz * inverse, valid
