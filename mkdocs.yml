@@ -7,8 +7,15 @@ theme:
   features:
     - content.code.copy
 
+# Included by pages (snippets) or run by hand, not pages themselves.
+exclude_docs: |
+  generated/
+  figures.py
+
 nav:
   - Home: index.md
+  - Rectification and conversion: rectification.md
+  - Calibration files: calibration-files.md
   - API reference: api.md
 
 markdown_extensions:

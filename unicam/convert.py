@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -105,7 +106,10 @@ def embed(src: CameraModel, target: Target) -> CameraModel | None:
 
 
 def from_omnidir(
-    K: np.ndarray | Tensor, xi: float, D: np.ndarray | Tensor | None = None, size=None
+    K: np.ndarray | Tensor,
+    xi: float,
+    D: np.ndarray | Tensor | None = None,
+    size: Sequence[int] | None = None,
 ) -> UCM:
     """The UCM equal to OpenCV's omnidir (Mei) model with zero distortion.
 
@@ -423,7 +427,7 @@ def convert(
     size: Sequence[int] | None = None,
     *,
     allow_fit: bool = False,
-    **fit_options,
+    **fit_options: Any,
 ) -> tuple[CameraModel, FitReport]:
     """``src`` as a ``target`` camera: exact when an identity exists, otherwise fitted on request.
 
