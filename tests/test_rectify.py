@@ -292,3 +292,13 @@ def test_rotation_follows_opencv_meaning():
     torch.testing.assert_close(centre, expected, atol=0.05, rtol=0)
     with pytest.raises(ValueError, match="R must be a rotation matrix"):
         source_pixels(src, dst, R=np.eye(3) * 2)
+
+
+def test_compiled_maps_equal_eager_maps():
+    small = EUROC_DS.resize((94, 60))
+    view = Pinhole(40.0, 40.0, 46.5, 29.5, size=(94, 60))
+    eager = remap_maps(small, view)
+    fused = remap_maps(small, view, compile=True)
+    assert np.array_equal(eager[2], fused[2])
+    np.testing.assert_allclose(fused[0], eager[0], atol=1e-4)
+    np.testing.assert_allclose(fused[1], eager[1], atol=1e-4)

@@ -117,11 +117,26 @@ def source_pixels(
     return pixels, valid
 
 
+_compiled_source_pixels = None
+
+
+def _fused_source_pixels(*args):
+    """``source_pixels`` through ``torch.compile``: one fused loop instead of ~60 passes over
+    the image. The first call per (models, size) compiles for a few seconds; later calls reuse
+    it, also for other parameter values."""
+    global _compiled_source_pixels
+    if _compiled_source_pixels is None:
+        _compiled_source_pixels = torch.compile(source_pixels, dynamic=False)
+    return _compiled_source_pixels(*args)
+
+
 def remap_maps(
     src: CameraModel,
     dst: CameraModel,
     size: Sequence[int] | None = None,
     R: Tensor | np.ndarray | None = None,
+    *,
+    compile: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Maps for ``cv2.remap(image, map_x, map_y, interpolation, borderMode=cv2.BORDER_CONSTANT)``.
 
@@ -134,6 +149,8 @@ def remap_maps(
         size: destination ``(width, height)``; ``dst.size`` when omitted.
         R: optional ``(3, 3)`` rotation from the source frame to the destination frame
             (OpenCV's ``R1``/``R2``).
+        compile: build the maps with a ``torch.compile``-fused kernel (needs a C++ compiler
+            for the CPU; pays off when many maps of one size are built).
 
     Returns:
         ``(map_x, map_y, valid)``: two ``(H, W)`` float32 arrays and the ``(H, W)`` bool mask;
@@ -153,8 +170,9 @@ def remap_maps(
             raise ValueError(
                 f"remap_maps takes single cameras; {name} has batch shape {tuple(camera.batch_shape)}"
             )
+    build = _fused_source_pixels if compile else source_pixels
     with torch.no_grad():
-        pixels, valid = source_pixels(src.to(torch.float64), dst.to(torch.float64), size, R)
+        pixels, valid = build(src.to(torch.float64), dst.to(torch.float64), size, R)
     pixels = pixels.cpu().numpy().astype(np.float32)
     return (
         np.ascontiguousarray(pixels[..., 0]),
