@@ -327,7 +327,9 @@ def _convert(args: argparse.Namespace, out: Any) -> None:
         raise CommandError(f"cannot write {args.output}: {error.strerror or error}") from None
     count = f"{len(results)} camera{'s' if len(results) != 1 else ''}"
     print(f"wrote {args.output}: {_FORMAT_NAMES[args.format]}, {count}", file=out)
-    fields = [*metadata.file, *{key for entry in metadata.cameras for key in entry}]
+    fields = list(
+        dict.fromkeys([*metadata.file, *(k for entry in metadata.cameras for k in entry)])
+    )
     if fields and not keep:
         why = (
             "euroc files are read only"
