@@ -64,6 +64,8 @@ def test_exact_embeddings_give_the_same_pixels(source, target):
 def test_embeddings_that_do_not_exist_are_refused_by_name():
     assert embed(EUROC_DS, UCM) is None
     assert embed(EUROC_EUCM, UCM) is None  # beta != 1
+    assert embed(DS(300.0, 300.0, 320.0, 240.0, 0.3, 0.0), Pinhole) is None  # Mei, not a pinhole
+    assert embed(DS(300.0, 300.0, 320.0, 240.0, 0.0, 0.0), Pinhole) is not None
     with pytest.raises(ValueError, match="no exact conversion from DS to UCM: pass allow_fit=True"):
         convert(EUROC_DS, "ucm")
     with pytest.raises(ValueError, match="unknown camera model 'fisheye'"):

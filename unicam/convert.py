@@ -70,7 +70,7 @@ EMBEDDINGS: dict[tuple[str, str], tuple[Callable[[Tensor], Tensor], _Extra]] = {
     ("eucm", "ucm"): (_zero([1], [1.0]), lambda e: e[..., :1]),
     ("eucm", "pinhole"): (_zero([0]), lambda e: e[..., :0]),
     ("ds", "ucm"): (_zero([0]), lambda e: e[..., 1:]),
-    ("ds", "pinhole"): (_zero([1]), lambda e: e[..., :0]),
+    ("ds", "pinhole"): (_zero([0, 1]), lambda e: e[..., :0]),  # DS(alpha=0) alone is Mei
     ("pinhole", "radtan"): (_always, _append(0.0, 0.0, 0.0, 0.0)),
     ("radtan", "pinhole"): (_zero([0, 1, 2, 3]), lambda e: e[..., :0]),
 }
