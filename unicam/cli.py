@@ -494,7 +494,7 @@ def _parser() -> argparse.ArgumentParser:
         "--step",
         type=_integer(1, "a grid step in pixels"),
         metavar="N",
-        help="fit on every N-th pixel in x and y (default: about 50 000 pixels over the image; "
+        help="fit on every N-th pixel in x and y (default: a grid of about 50000 pixels; "
         "--step 8 is much faster and nearly as good)",
     )
     convert.add_argument(
