@@ -4,8 +4,9 @@ What a user types runs in a subprocess (``python -m unicam ...`` and the install
 script), on files written to ``tmp_path``: conversions of a Basalt file and of a EuRoC
 sensor.yaml, ``info`` on the real Basalt files, maps that ``cv2.remap`` takes, an image written.
 Starting torch costs a second or two per process, so the many error paths (each exit 2 with one
-``unicam: error:`` line) run in-process through ``unicam.cli.main``, the function the console
-script calls, and a few of them also through a real process to pin down the exit status.
+``unicam: error:`` line) and the help texts run in-process through ``unicam.cli.main``, the
+function the console script calls; two errors also go through a real process (``python -m
+unicam`` and the console script) to pin down the exit status.
 """
 
 from __future__ import annotations
@@ -77,12 +78,12 @@ def reports(stdout: str) -> list[tuple[float, float, float, float]]:
 # entry points
 
 
-def test_python_dash_m_help():
-    result = run("--help")
-    assert result.returncode == 0, result.stderr
+def test_help(capsys):
+    # In-process: every other test here that starts a process runs python -m unicam already.
+    status, out, err = cli(capsys, "--help")
+    assert status == 0 and err == ""
     for command in ("info", "convert", "rectify", "undistort"):
-        assert command in result.stdout
-    assert result.stderr == ""
+        assert f"    {command}" in out
 
 
 def test_console_script_is_installed():
@@ -349,11 +350,6 @@ def test_errors_through_a_real_process(tmp_path):
     assert result.stderr == (
         f"unicam: error: {broken}: value0.intrinsics[1].intrinsics: missing 'alpha' for "
         "camera_type 'ds'\n"
-    )
-    result = run("rectify", EUROC_DS, "-o", tmp_path / "m.npz", "--size", "640by480")
-    assert result.returncode == 2 and result.stdout == ""
-    assert (
-        result.stderr.count("\n") == 1 and "argument --size: expected WIDTHxHEIGHT" in result.stderr
     )
 
 
