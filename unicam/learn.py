@@ -1,0 +1,277 @@
+"""Learnable cameras: intrinsics as unconstrained parameters for gradient descent.
+
+``LearnableCamera`` holds one unconstrained tensor per parameter and maps it to a value inside
+the model's bounds, by the bound's shape and never by the model's name:
+
+- positive (``fx``, ``fy``, beta): ``value = init * exp(step * raw / init)``
+- an interval ``(low, high)`` (alpha in (0, 1), xi in (-1, 1)): a scaled sigmoid
+- unbounded (``cx``, ``cy``, distortion): ``value = init + step * raw``
+
+``step`` is how far one unit of ``raw`` moves the value near the start, so a first-order
+optimiser takes comparable steps on every parameter: by default ``scale`` pixels for focal
+lengths and the principal point and ``scale / 100`` for the dimensionless parameters (alpha
+and xi move in units of 0.01 when focal lengths move in pixels). With Adam, whose step is
+about ``lr`` in raw units, ``scale = 100`` and ``lr = 1e-3`` start at 0.1 px and 0.001.
+
+``CameraSet`` keeps one ``LearnableCamera`` per sequence or camera id, keyed by name, and
+builds the batched camera of a training batch that mixes sequences (and flips).
+
+Example:
+    >>> import torch
+    >>> from unicam import UCM
+    >>> from unicam.learn import LearnableCamera
+    >>> learnable = LearnableCamera.from_size(UCM, (384, 256))
+    >>> learnable()
+    UCM(fx=320, fy=320, cx=191.5, cy=127.5, alpha=0.5, size=(384, 256))
+    >>> [name for name, _ in learnable.named_parameters()]
+    ['raw']
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping, Sequence
+
+import torch
+from torch import Tensor, nn
+
+from .base import CameraModel, _as_size
+
+__all__ = ["CameraSet", "LearnableCamera"]
+
+_PIXEL = ("fx", "fy", "cx", "cy")
+# Keep initial values this far inside an open interval, so the inverse map stays finite.
+_MARGIN = 1e-4
+
+
+def _kind(model: type[CameraModel], name: str) -> tuple[str, float, float]:
+    bound = model.bound(name)
+    low, high = bound.low, bound.high
+    if math.isfinite(low) and math.isfinite(high):
+        return "interval", low, high
+    if math.isfinite(low) and low == 0.0 and math.isinf(high):
+        return "positive", low, high
+    if math.isinf(low) and math.isinf(high):
+        return "free", low, high
+    raise ValueError(f"{model.__name__}.{name}: no reparameterisation for bound {bound.describe()}")
+
+
+class LearnableCamera(nn.Module):
+    """A camera of ``model`` whose intrinsics are learned; calling it returns the camera.
+
+    Args:
+        model: the camera model class (``UCM``, ``DS``, ...).
+        size: the image ``(width, height)`` the intrinsics belong to.
+        init: the starting parameters ``(P,)`` in the model's order (inside its bounds).
+        scale: how far one raw unit moves a pixel parameter (``scale / 100`` for the others).
+        steps: per-parameter overrides of that step, by name.
+
+    Build one with ``from_size`` (the image size alone) or ``from_camera`` (a prior).
+    The raw parameters start at zero; ``raw`` is the only ``nn.Parameter``.
+    """
+
+    def __init__(
+        self,
+        model: type[CameraModel],
+        size: Sequence[int],
+        init: Tensor | Sequence[float],
+        *,
+        scale: float = 100.0,
+        steps: Mapping[str, float] | None = None,
+    ) -> None:
+        super().__init__()
+        self.model = model
+        self.size = _as_size(size)
+        if self.size is None:
+            raise ValueError("size must be (width, height)")
+        names = model.param_names
+        init = torch.as_tensor(init, dtype=torch.float64).detach().cpu()
+        if init.shape != (len(names),):
+            raise ValueError(
+                f"init for {model.__name__} must have shape ({len(names)},) in the order "
+                f"{list(names)}, got {tuple(init.shape)}"
+            )
+        model.from_params(init.clone(), self.size)  # checks the bounds, names the culprit
+        steps = dict(steps or {})
+        unknown = set(steps) - set(names)
+        if unknown:
+            raise ValueError(f"steps names unknown parameters {sorted(unknown)}; has {list(names)}")
+        kinds, lows, highs, step, offset = [], [], [], [], []
+        for index, name in enumerate(names):
+            kind, low, high = _kind(model, name)
+            value = float(init[index])
+            s = float(steps.get(name, scale if name in _PIXEL else scale / 100))
+            if not s > 0:
+                raise ValueError(f"the step of {name} must be positive, got {s}")
+            if kind == "interval":
+                width = high - low
+                fraction = (value - low) / width
+                fraction = min(max(fraction, _MARGIN), 1 - _MARGIN)
+                offset.append(math.log(fraction / (1 - fraction)))
+                # d value / d raw = width * sigmoid' * gain: s at the interval's middle.
+                step.append(4 * s / width)
+            elif kind == "positive":
+                value = max(value, _MARGIN)
+                offset.append(math.log(value))
+                step.append(s / value)
+            else:
+                offset.append(value)
+                step.append(s)
+            kinds.append(kind)
+            lows.append(low if math.isfinite(low) else 0.0)
+            highs.append(high if math.isfinite(high) else 0.0)
+        self.kinds = tuple(kinds)
+        self.register_buffer("offset", torch.tensor(offset, dtype=torch.float64))
+        self.register_buffer("step", torch.tensor(step, dtype=torch.float64))
+        self.register_buffer("low", torch.tensor(lows, dtype=torch.float64))
+        self.register_buffer("high", torch.tensor(highs, dtype=torch.float64))
+        self.raw = nn.Parameter(torch.zeros(len(names), dtype=torch.float32))
+        for flag in ("interval", "positive", "free"):
+            mask = torch.tensor([k == flag for k in kinds])
+            self.register_buffer(f"_{flag}", mask, persistent=False)
+
+    # -----------------------------------------------------------------------------------------
+    # construction
+
+    @classmethod
+    def from_size(cls, model: type[CameraModel], size: Sequence[int], **options) -> LearnableCamera:
+        """Start from the image size alone: ``fx = fy = (W + H) / 2``, the principal point at
+        the image centre, the other parameters at ``model.default_extra()`` (alpha 0.5,
+        beta 1, xi 0)."""
+        width, height = _as_size(size)
+        focal = (width + height) / 2
+        init = [focal, focal, (width - 1) / 2, (height - 1) / 2, *model.default_extra()]
+        return cls(model, (width, height), init, **options)
+
+    @classmethod
+    def from_camera(
+        cls, camera: CameraModel, size: Sequence[int] | None = None, **options
+    ) -> LearnableCamera:
+        """Start from a prior camera (single), resized to ``size`` when that differs from its
+        own. Values on a closed bound (alpha = 0) start just inside it."""
+        if camera.batch_shape != ():
+            raise ValueError(f"from_camera takes a single camera, got {tuple(camera.batch_shape)}")
+        size = _as_size(size) or camera.size
+        if size is None:
+            raise ValueError("from_camera needs the image size: pass size= or set it on the camera")
+        if camera.size is not None and camera.size != size:
+            camera = camera.resize(size)
+        return cls(type(camera), size, camera.params.detach().double().cpu(), **options)
+
+    # -----------------------------------------------------------------------------------------
+    # use
+
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        return self.model.param_names
+
+    def values(self) -> Tensor:
+        """The bounded parameter values ``(P,)`` (float32, differentiable in ``raw``)."""
+        raw = self.raw
+        offset, step = self.offset.to(raw.dtype), self.step.to(raw.dtype)
+        z = offset + step * raw
+        low, high = self.low.to(raw.dtype), self.high.to(raw.dtype)
+        # Clamped so that float32 never rounds onto a bound (sigmoid(15) < 1, exp(-80) > 0).
+        interval = low + (high - low) * torch.sigmoid(z.clamp(-15.0, 15.0))
+        positive = torch.exp(torch.where(self._positive, z, torch.zeros_like(z)).clamp(-80, 80))
+        return torch.where(self._interval, interval, torch.where(self._positive, positive, z))
+
+    def forward(self, size: Sequence[int] | None = None) -> CameraModel:
+        """The camera (``batch_shape ()``), at ``size`` if given (a resize), else its own."""
+        camera = self.model.from_params(self.values(), self.size, check=False)
+        size = _as_size(size)
+        return camera if size is None or size == self.size else camera.resize(size)
+
+    def camera(self, size: Sequence[int] | None = None) -> CameraModel:
+        """A detached copy of the current camera, float64, checked; for reports and files."""
+        with torch.no_grad():
+            values = self.values().detach().double().cpu()
+        camera = self.model.from_params(values, self.size)
+        size = _as_size(size)
+        return camera if size is None or size == self.size else camera.resize(size)
+
+    def freeze(self) -> LearnableCamera:
+        """Stop learning the intrinsics (a warm-up from a prior): ``raw`` gets no gradient."""
+        self.raw.requires_grad_(False)
+        return self
+
+    def unfreeze(self) -> LearnableCamera:
+        """Learn the intrinsics again."""
+        self.raw.requires_grad_(True)
+        return self
+
+    @property
+    def frozen(self) -> bool:
+        return not self.raw.requires_grad
+
+    def extra_repr(self) -> str:
+        return f"{self.model.__name__}, size={self.size}"
+
+
+class CameraSet(nn.Module):
+    """One ``LearnableCamera`` per sequence or camera id, keyed by name.
+
+    Example:
+        >>> from unicam import DS
+        >>> cams = CameraSet({"MH_01": LearnableCamera.from_size(DS, (384, 256)),
+        ...                   "V1_01": LearnableCamera.from_size(DS, (384, 256))})
+        >>> batch = cams.batch(["MH_01", "V1_01", "MH_01"], flip=torch.tensor([False, True, False]))
+        >>> batch.batch_shape, batch.cx.tolist()
+        (torch.Size([3]), [191.5, 191.5, 191.5])
+    """
+
+    def __init__(self, cameras: Mapping[str, LearnableCamera] | None = None) -> None:
+        super().__init__()
+        self.cameras = nn.ModuleDict(dict(cameras or {}))
+
+    def __getitem__(self, name: str) -> LearnableCamera:
+        return self.cameras[name]
+
+    def __setitem__(self, name: str, camera: LearnableCamera) -> None:
+        self.cameras[name] = camera
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.cameras
+
+    def __len__(self) -> int:
+        return len(self.cameras)
+
+    def __iter__(self):
+        return iter(self.cameras)
+
+    def keys(self) -> Iterable[str]:
+        return self.cameras.keys()
+
+    def items(self):
+        return self.cameras.items()
+
+    def batch(self, names: Sequence[str], flip: Tensor | None = None) -> CameraModel:
+        """The batched camera ``(B,)`` of a batch whose sample ``i`` comes from ``names[i]``.
+
+        ``flip`` ``(B,)`` bool marks samples whose images were mirrored horizontally: their
+        principal point becomes ``W - 1 - cx`` (every unicam model is symmetric in x), so the
+        intrinsics stay consistent with the flipped image and gradients flow back correctly.
+        All cameras must be of one model and size.
+        """
+        if not names:
+            raise ValueError("names is empty")
+        unique = list(dict.fromkeys(names))
+        first = self.cameras[unique[0]]
+        values = {}
+        for name in unique:
+            camera = self.cameras[name]
+            if camera.model is not first.model or camera.size != first.size:
+                raise ValueError("cameras of one batch must share the model and the image size")
+            values[name] = camera.values()
+        params = torch.stack([values[name] for name in names])
+        if flip is not None:
+            flip = torch.as_tensor(flip, dtype=torch.bool, device=params.device).reshape(-1, 1)
+            if flip.shape[0] != params.shape[0]:
+                raise ValueError(
+                    f"flip must have shape ({params.shape[0]},), got {tuple(flip.shape)}"
+                )
+            column = torch.zeros(params.shape[-1], dtype=torch.bool, device=params.device)
+            column[2] = True
+            flipped = (first.size[0] - 1) - params
+            params = torch.where(flip & column, flipped, params)
+        return first.model.from_params(params, first.size, check=False)
