@@ -1,0 +1,110 @@
+"""Smoke test of the reference trainer on a tiny synthetic sequence written in EuRoC layout."""
+
+import importlib.util
+import json
+import math
+import os
+import sys
+
+import pytest
+import torch
+
+pytest.importorskip("kornia")
+pytest.importorskip("PIL")
+
+from unicam import io  # noqa: E402
+from unicam.synthetic import reference_camera, render_sequence, write_euroc  # noqa: E402
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def _trainer():
+    path = os.path.join(ROOT, "examples", "selfcalib_euroc.py")
+    spec = importlib.util.spec_from_file_location("selfcalib_euroc", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("selfcalib_euroc", module)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory):
+    root = tmp_path_factory.mktemp("data") / "MH_synthetic"
+    seq = render_sequence(reference_camera("ucm", (64, 48)), frames=10, seed=0, supersample=2)
+    write_euroc(seq, root)
+    return str(root)
+
+
+def _run(trainer, sequence, out, epochs, *extra):
+    calibration = os.path.join(sequence, "mav0", "cam0", "calibration.json")
+    argv = [
+        "--model", "ucm", "--data", sequence, "--size", "64x48", "--epochs", str(epochs),
+        "--steps-per-epoch", "8", "--batch-size", "2", "--width", "8", "--out", str(out),
+        "--reference", calibration, "--init-alpha", "0.95", "--lr", "1e-3", "--quiet", *extra,
+    ]  # fmt: skip
+    return trainer.train(argv)
+
+
+def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
+    trainer = _trainer()
+    straight = _run(trainer, sequence, tmp_path / "a", 3)
+    assert straight["status"] == "finished" and straight["steps"] == 24
+    entry = straight["sequences"]["MH_synthetic"]
+    assert all(math.isfinite(v) for v in entry["parameters"].values())
+    assert math.isfinite(entry["mapping_error_px"]) and math.isfinite(straight["final_loss"])
+    with open(tmp_path / "a" / "intrinsics.csv") as file:
+        rows = file.read().splitlines()
+    assert len(rows) == 4 and rows[0].startswith("epoch,sequence,loss,fx")
+    losses = [float(row.split(",")[2]) for row in rows[1:]]
+    assert losses[-1] < losses[0], losses
+    assert os.path.isfile(tmp_path / "a" / "intrinsics.png")
+    learned = io.load(tmp_path / "a" / "calibration.json")
+    assert learned.name == "ucm" and learned.size == (64, 48)
+    with open(tmp_path / "a" / "report.json") as file:
+        assert json.load(file)["sequences"]["MH_synthetic"]["parameters"]["alpha"] < 0.96
+
+    _run(trainer, sequence, tmp_path / "b", 2)
+    resumed = _run(trainer, sequence, tmp_path / "b", 3, "--resume")
+    assert resumed["steps"] == 24
+    assert resumed["sequences"] == straight["sequences"]
+    a = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=False)
+    b = torch.load(tmp_path / "b" / "checkpoint.pt", weights_only=False)
+    for key in a["depth_net"]:
+        assert torch.equal(a["depth_net"][key], b["depth_net"][key]), key
+    assert torch.equal(
+        a["cameras"]["cameras.MH_synthetic.raw"], b["cameras"]["cameras.MH_synthetic.raw"]
+    )
+
+
+def test_non_finite_loss_stops_and_keeps_the_checkpoint(sequence, tmp_path, monkeypatch):
+    trainer = _trainer()
+    calls = {"n": 0}
+    real = trainer.compute_loss
+
+    def poisoned(*args):
+        calls["n"] += 1
+        loss = real(*args)
+        return loss * math.nan if calls["n"] == 11 else loss
+
+    monkeypatch.setattr(trainer, "compute_loss", poisoned)
+    with pytest.raises(SystemExit, match="non-finite loss"):
+        _run(trainer, sequence, tmp_path, 3)
+    state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)
+    assert state["epoch"] == 1 and state["step"] == 8
+    assert all(torch.isfinite(v).all() for v in state["depth_net"].values())
+    with open(tmp_path / "report.json") as file:
+        assert json.load(file)["status"].startswith("stopped: non-finite loss")
+    assert not os.path.exists(tmp_path / "calibration.json")
+
+
+def test_flipped_batches_flip_the_intrinsics():
+    trainer = _trainer()
+    from unicam import UCM
+    from unicam.learn import CameraSet, LearnableCamera
+
+    cams = CameraSet(
+        {"s": LearnableCamera.from_camera(UCM(50.0, 50.0, 30.0, 20.0, 0.6, size=(64, 48)))}
+    )
+    batch = cams.batch(["s", "s"], flip=torch.tensor([False, True]))
+    assert batch.cx.tolist() == [30.0, 33.0]
+    assert trainer.parse_size("384x256") == (384, 256)
