@@ -143,6 +143,9 @@ class CameraModel:
     name: ClassVar[str] = ""
     param_names: ClassVar[tuple[str, ...]] = ()
     bounds: ClassVar[dict[str, Bound]] = {}
+    # Parameters that change sign when the image is mirrored, by axis ("x": a horizontal flip).
+    # Radially symmetric models have none; RadTan's tangential terms do.
+    odd_under_flip: ClassVar[dict[str, tuple[str, ...]]] = {}
 
     _params: Tensor
     _size: tuple[int, int] | None
@@ -719,8 +722,9 @@ class CameraModel:
         """The camera of the mirrored image: ``cx' = W - 1 - cx`` (or ``cy' = H - 1 - cy``).
 
         The flipped camera sees the mirror image of the scene: a ray ``(x, y, z)`` of the
-        original is ``(-x, y, z)`` for the flipped one (``axis="x"``). Every model in unicam is
-        symmetric in x and y, so only the principal point moves.
+        original is ``(-x, y, z)`` for the flipped one (``axis="x"``). The principal point
+        moves, and the parameters in ``odd_under_flip[axis]`` change sign (RadTan's p2 for
+        ``"x"``, p1 for ``"y"``); every other model is symmetric in x and y.
 
         Example:
             >>> from unicam import Pinhole
@@ -731,9 +735,11 @@ class CameraModel:
         if axis not in ("x", "y"):
             raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
         index, extent = (2, width) if axis == "x" else (3, height)
+        odd = {index} | {self.param_names.index(n) for n in self.odd_under_flip.get(axis, ())}
         p = self._params
-        flipped = (extent - 1) - p[..., index : index + 1]
-        return self._like(torch.cat((p[..., :index], flipped, p[..., index + 1 :]), -1))
+        signs = p.new_tensor([-1.0 if i in odd else 1.0 for i in range(p.shape[-1])])
+        offset = p.new_tensor([extent - 1.0 if i == index else 0.0 for i in range(p.shape[-1])])
+        return self._like(p * signs + offset)
 
     def fov(self, size: Sequence[int] | None = None, samples: int = 2001) -> Tensor:
         """Field of view in degrees, ``(*B, 3)``: horizontal, vertical and diagonal.
