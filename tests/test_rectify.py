@@ -302,3 +302,16 @@ def test_compiled_maps_equal_eager_maps():
     assert np.array_equal(eager[2], fused[2])
     np.testing.assert_allclose(fused[0], eager[0], atol=1e-4)
     np.testing.assert_allclose(fused[1], eager[1], atol=1e-4)
+
+
+def test_pinhole_for_a_lens_past_180_degrees_stays_within_max_angle():
+    """The dscamera lens sees every ray a pinhole could: balance 0 must not collapse to a
+    zero focal length, and balance 1 (all within 80 degrees) is the wider of the two."""
+    lens = load_dscamera()
+    inner = pinhole_for(lens, balance=0.0)
+    outer = pinhole_for(lens, balance=1.0)
+    corner = math.degrees(math.atan(math.hypot(320, 240) / float(inner.fx)))
+    assert corner == pytest.approx(80.0, abs=1e-6)
+    assert float(outer.fx) < float(inner.fx)
+    _, _, valid = remap_maps(lens, inner)
+    assert valid.all()

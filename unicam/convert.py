@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import torch
 from torch import Tensor
+from torch.autograd import forward_ad
 
 from .base import CameraModel
 from .models import MODELS, UCM
@@ -199,11 +200,10 @@ class FitReport:
             values = values.reshape(-1).tolist()
             return ", ".join(format(v, digits) for v in values)
 
-        kind = (
-            "exact embedding" if self.exact else f"least-squares fit, {self.iterations} iterations"
-        )
+        if self.exact:
+            return "exact embedding: the same pixel for every ray (0 px error, full coverage)"
         return (
-            f"{kind} over {self.points} pixels: rms {show(self.rms, '.4f')} px, "
+            f"least-squares fit, {self.iterations} iterations over {self.points} pixels: rms {show(self.rms, '.4f')} px, "
             f"max {show(self.max, '.4f')} px, coverage {show(self.coverage * 100, '.1f')} %, "
             f"mapping error {show(self.mapping_error, '.4f')} px"
         )
@@ -253,11 +253,15 @@ def _least_squares(
     while done < iterations:
         done += 1
         columns = []
-        for j in range(count):
-            tangent = torch.zeros_like(theta)
-            tangent[..., j] = 1
-            r, dr = torch.func.jvp(lambda t: residuals(t)[0], (theta,), (tangent,))
-            columns.append(dr.reshape(*batch, -1))
+        # Forward-mode AD with dual tensors, one column per parameter (cheaper per operation
+        # than torch.func.jvp's functional wrapper).
+        with forward_ad.dual_level():
+            for j in range(count):
+                tangent = torch.zeros_like(theta)
+                tangent[..., j] = 1
+                r, dr = forward_ad.unpack_dual(residuals(forward_ad.make_dual(theta, tangent))[0])
+                columns.append(dr.reshape(*batch, -1))
+            r = r.detach()
         J = torch.stack(columns, -1)  # (*B, 2N, P)
         r = r.reshape(*batch, -1)
         # Damped Gauss-Newton on the column-scaled Jacobian through its QR factors, not the

@@ -295,12 +295,13 @@ def pinhole_for(
         size: the pinhole's ``(width, height)``; ``src.size`` when omitted.
         fov: the wanted horizontal field of view in degrees (below 180).
         balance: in [0, 1], as in ``cv2.fisheye.estimateNewCameraMatrixForUndistortRectify``:
-            0 keeps no invalid pixels (the largest focal length whose whole image the source
-            sees), 1 keeps every source pixel within ``max_angle`` of the optical axis (the
-            smallest focal length that contains them); in between the focal length is
-            interpolated linearly.
-        max_angle: for ``balance``, the largest angle from the axis in degrees that must fit
-            (a pinhole cannot show 90 degrees and beyond).
+            0 keeps no invalid pixels (the smallest focal length, the widest view, whose whole
+            image the source sees), 1 keeps every source pixel within ``max_angle`` of the
+            optical axis (the smallest focal length that contains them); in between the
+            focal length is interpolated linearly.
+        max_angle: for ``balance``, the largest angle from the axis in degrees a view may
+            reach (a pinhole cannot show 90 degrees and beyond): it caps balance 0 for lenses
+            that see everything a pinhole could (past 180 degrees), and sets balance 1.
 
     Returns:
         A ``Pinhole`` carrying ``size``.
@@ -348,6 +349,10 @@ def pinhole_for(
         middle = math.sqrt(low * high)
         low, high = (low, middle) if sees_all(middle) else (middle, high)
     focal_inner = high * (1 + 1e-9)  # stay clear of the boundary the bisection converged on
+    # A lens that sees every ray a pinhole can would let that go to zero: the corners of the
+    # view stop at max_angle instead.
+    half_diagonal = math.hypot(width / 2, height / 2)
+    focal_inner = max(focal_inner, half_diagonal / math.tan(math.radians(max_angle)))
     # Smallest focal length that keeps every source border pixel within max_angle.
     rays, valid = camera.unproject(_border(-0.5, -0.5, src_width - 0.5, src_height - 0.5, 256))
     cos_limit = math.cos(math.radians(max_angle))
