@@ -1,8 +1,10 @@
 """What the generic tests need to know about each model, written independently of unicam's code.
 
-For every model: a hypothesis strategy over its whole admissible parameter range, the half-angle
-of its projection domain and the squared radius of its unprojection domain in closed form (the
-oracles the masks are checked against), and the EuRoC reference calibration of design.md.
+For every model: a hypothesis strategy over its whole admissible parameter range (for the
+polynomial models, over realistic coefficients), the half-angle of its projection domain and the
+squared radius of its unprojection domain (in closed form, or with numpy for the polynomial
+models: the oracles the masks are checked against), and a reference calibration (EuRoC cam0
+from design.md; the T265 for KB4).
 """
 
 from __future__ import annotations
@@ -11,10 +13,11 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, UCM, Pinhole
+from unicam import DS, EUCM, KB4, UCM, Pinhole
 
 F64 = torch.float64
 
@@ -49,6 +52,40 @@ def unified_r2_max(alpha: float, beta: float = 1.0) -> float:
     return math.inf if alpha <= 0.5 else 1.0 / ((2 * alpha - 1) * beta)
 
 
+def smallest_positive_root(ascending, top):
+    """The smallest real root in (0, top] of the polynomial sum c_i x^i (numpy), or None.
+
+    In the variable w = x / top, leading terms below 1e-15 of the largest coefficient cannot
+    move a root in (0, 1] measurably, and left in they make np.roots' companion matrix blow up
+    (a k4 of 1e-246 puts a spurious root at 1e243 and loses the real one).
+    """
+    scaled = np.asarray(ascending, dtype=float) * top ** np.arange(len(ascending))
+    keep = np.nonzero(np.abs(scaled) > 1e-15 * np.abs(scaled).max())[0]
+    coeffs = scaled[: keep[-1] + 1][::-1]
+    if len(coeffs) < 2:
+        return None
+    roots = np.roots(coeffs)
+    real = roots[np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots))].real
+    real = real[(real > 0) & (real <= 1)]
+    return float(real.min()) * top if len(real) else None
+
+
+def kb4_d(theta: float, k1: float, k2: float, k3: float, k4: float) -> float:
+    t2 = theta * theta
+    return theta * (1 + k1 * t2 + k2 * t2**2 + k3 * t2**3 + k4 * t2**4)
+
+
+def kb4_half_angle(k1: float, k2: float, k3: float, k4: float) -> float:
+    # d'(theta) = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 + 9 k4 s^4 with s = theta^2: its first
+    # positive root within (0, pi^2] is where the distorted radius stops growing
+    s = smallest_positive_root([1.0, 3 * k1, 5 * k2, 7 * k3, 9 * k4], math.pi**2)
+    return math.pi if s is None else math.sqrt(s)
+
+
+def kb4_r2_max(*k: float) -> float:
+    return kb4_d(kb4_half_angle(*k), *k) ** 2
+
+
 @dataclass
 class Spec:
     model: type
@@ -66,6 +103,20 @@ class Spec:
 
 
 unit = st.floats(0.0, 1.0)
+
+# T265 cam0, Basalt's t265_kb4_calib.json (../shared/data/basalt/, from Basalt's data/ folder),
+# 848 x 800: fx, fy, cx, cy, k1, k2, k3, k4.
+T265_KB4 = (
+    286.60144163375526,
+    286.4617087423328,
+    422.2765876951761,
+    395.2246466040553,
+    -0.006762412326815424,
+    0.045170283325720005,
+    -0.043515167278210636,
+    0.008374959821591333,
+)
+
 SPECS = [
     Spec(
         Pinhole,
@@ -108,6 +159,20 @@ SPECS = [
             -0.2409573942178872,
             0.566996899163044,
         ),
+    ),
+    Spec(
+        KB4,
+        # Fisheye calibrations (T265, TUM-VI, Kalibr equidistant) have |k1| <~ 0.05 and
+        # smaller higher terms; these ranges include lenses that fold well before 90 degrees.
+        lambda: st.tuples(
+            st.floats(-0.1, 0.1),
+            st.floats(-0.05, 0.05),
+            st.floats(-0.05, 0.05),
+            st.floats(-0.01, 0.01),
+        ),
+        kb4_half_angle,
+        kb4_r2_max,
+        T265_KB4,
     ),
 ]
 SPEC_IDS = [spec.name for spec in SPECS]

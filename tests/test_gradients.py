@@ -14,6 +14,14 @@ EDGE_EXTRAS = {
     "ucm": [(0.0,), (0.5,), (1.0,), (0.75,)],
     "eucm": [(0.0, 1e-9), (0.5, 1e-9), (1.0, 1.0), (0.7, 1e-9), (0.5, 50.0), (1.0, 1e-9)],
     "ds": [(-1.0, 0.0), (1.0, 0.0), (-1.0, 1.0), (1.0, 1.0), (1.0, 0.5), (0.0, 0.5), (0.9, 0.7)],
+    # zero distortion (equidistant), T265, a fold at 33 degrees, no fold and a fold past 90
+    "kb4": [
+        (0.0, 0.0, 0.0, 0.0),
+        (-0.006762412326815424, 0.045170283325720005, -0.043515167278210636, 0.008374959821591333),
+        (-1.0, 0.0, 0.0, 0.0),
+        (0.1, 0.05, 0.05, 0.01),
+        (-0.1, -0.05, -0.05, -0.01),
+    ],
 }
 
 # The origin, the axes both ways, points just either side of z = 0, tiny and large points.
@@ -35,15 +43,13 @@ EDGE_POINTS = torch.tensor(
 )
 
 
-def edge_pixels(camera):
+def edge_pixels(camera, spec):
     """The principal point, far outside, and each side of the unprojection circle."""
     fx, fy, cx, cy = camera.params[:4].tolist()
-    extra = camera.params[4:].tolist()
-    alpha = extra[-1] if camera.name == "ds" else (extra[0] if extra else 0.0)
-    beta = extra[1] if camera.name == "eucm" else 1.0
+    r2_max = spec.r2_max(*camera.params[4:].tolist())
     radii = [0.0, 1.0, 1e6]
-    if alpha > 0.5:
-        r = math.sqrt(1 / ((2 * alpha - 1) * beta))
+    if math.isfinite(r2_max):
+        r = math.sqrt(r2_max)
         radii += [r, r * (1 - 1e-12), r * (1 + 1e-12), r * 2]
     r = torch.tensor(radii, dtype=F64)
     return torch.stack((fx * r + cx, fy * r * 0.0 + cy), -1)
@@ -76,7 +82,7 @@ def test_finite_everywhere_on_edge_cases(spec, extra, dtype):
     pixels, valid = camera.project(points)
     check_finite_and_masked(params, points, pixels, valid)
     assert not valid[0], "the origin has no projection"
-    pixels_in = edge_pixels(camera.detach().to(F64)).to(dtype).requires_grad_(True)
+    pixels_in = edge_pixels(camera.detach().to(F64), spec).to(dtype).requires_grad_(True)
     rays, valid = camera.unproject(pixels_in)
     check_finite_and_masked(params, pixels_in, rays, valid)
 

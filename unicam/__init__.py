@@ -11,7 +11,7 @@ Example:
 """
 
 from .base import Bound, CameraModel
-from .models import DS, EUCM, MODELS, UCM, Pinhole
+from .models import DS, EUCM, KB4, MODELS, UCM, Pinhole
 
 __version__ = "0.1.0"
 
@@ -31,4 +31,14 @@ def get_model(name: str) -> type[CameraModel]:
         ) from None
 
 
-__all__ = ["DS", "EUCM", "MODELS", "UCM", "Bound", "CameraModel", "Pinhole", "get_model"]
+__all__ = [
+    "DS",
+    "EUCM",
+    "KB4",
+    "MODELS",
+    "UCM",
+    "Bound",
+    "CameraModel",
+    "Pinhole",
+    "get_model",
+]

@@ -1,0 +1,369 @@
+"""The Kannala-Brandt model (KB4): OpenCV fisheye, Kalibr pinhole-equi, Basalt kb4.
+
+Also home of what the polynomial family shares (RadTan imports it): Horner evaluation, the
+real roots of a polynomial on an interval, and the convention for iterative solvers: the
+iterations run detached inside a ``torch.library`` custom op (one opaque node for
+``torch.compile``, which otherwise unrolls and fuses every iteration into one huge kernel),
+and one differentiable Newton step on the converged value carries the gradient of the
+implicit function theorem.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from ..base import CameraModel, epsilon, nonzero_sqrt, tiny
+
+# ------------------------------------------------------------------------------------------------
+# polynomial helpers: batched, fixed work (no data-dependent Python control flow)
+
+_SECTIONS = 64  # samples per interval and step of the multisection root search: 6 bits a step
+
+
+def polyval(coeffs: Sequence[Any], x: Tensor, trailing: int = 0) -> Tensor:
+    """``c0 + c1 x + ... + cn x^n`` by Horner's rule.
+
+    The coefficients (tensors or numbers) broadcast with ``x`` once ``trailing`` singleton dims
+    are appended to them: ``x`` may carry that many sample dims more than they do.
+    """
+    coeffs = [c[(...,) + (None,) * trailing] if isinstance(c, Tensor) else c for c in coeffs]
+    result = torch.zeros_like(x) + coeffs[-1]
+    for c in reversed(coeffs[:-1]):
+        result = result * x + c
+    return result
+
+
+def _derivative(coeffs: Sequence[Tensor]) -> list[Tensor]:
+    return [i * c for i, c in enumerate(coeffs)][1:]
+
+
+def _bits(dtype: torch.dtype) -> int:
+    return 60 if dtype == torch.float64 else 30
+
+
+def _monotone_roots(
+    coeffs: Sequence[Tensor], a: Tensor, b: Tensor, steps: int
+) -> tuple[Tensor, Tensor]:
+    """The root of a polynomial that is monotone on each interval ``[a_i, b_i]`` (last dim).
+
+    Returns ``(root, found)``: where the polynomial changes sign on the interval (``p > 0`` at
+    one end, ``p <= 0`` at the other) its root, else ``b``. Each step samples every interval
+    at ``_SECTIONS + 1`` points and keeps the cell where the sign changes: monotonicity makes
+    the samples on ``a``'s side of zero a prefix, so counting them finds the cell.
+    """
+    positive = polyval(coeffs, a, 1) > 0
+    found = positive != (polyval(coeffs, b, 1) > 0)
+    end = b
+    t = torch.linspace(0.0, 1.0, _SECTIONS + 1, dtype=a.dtype, device=a.device)
+    for _ in range(steps):
+        x = a[..., None] + (b - a)[..., None] * t
+        same = (polyval(coeffs, x, 2) > 0) == positive[..., None]
+        cell = (same.sum(-1, keepdim=True) - 1).clamp(0, _SECTIONS - 1)
+        a, b = x.gather(-1, cell)[..., 0], x.gather(-1, cell + 1)[..., 0]
+    return torch.where(found, 0.5 * (a + b), end), found
+
+
+def _breakpoints(coeffs: Sequence[Tensor], lo: Tensor, hi: Tensor, steps: int) -> Tensor:
+    """Sorted points ``lo = b_0 <= ... <= b_n = hi`` (last dim) between which the polynomial
+    is monotone: the roots of its derivative in ``[lo, hi]``, found on the monotone pieces of
+    the derivative (recursively), and the ends."""
+    if len(coeffs) <= 2:  # constant or linear: monotone throughout
+        return torch.stack((lo, hi), -1)
+    derivative = _derivative(coeffs)
+    if len(derivative) == 2:  # quadratic: the derivative's root in closed form
+        c0, c1 = derivative
+        nonzero = c1 != 0
+        root = -c0 / torch.where(nonzero, c1, torch.ones_like(c1))
+        root = torch.where(nonzero, root, hi)
+        root = torch.minimum(torch.maximum(root, lo), hi)
+        return torch.stack((lo, root, hi), -1)
+    points = _breakpoints(derivative, lo, hi, steps)
+    roots, _ = _monotone_roots(derivative, points[..., :-1], points[..., 1:], steps)
+    # each root lies in its own interval, so interleaving keeps the order
+    merged = torch.stack((points[..., :-1], roots), -1).flatten(-2)
+    return torch.cat((merged, points[..., -1:]), -1)
+
+
+def polynomial_roots(coeffs: Sequence[Tensor], lo: Tensor, hi: Tensor) -> tuple[Tensor, Tensor]:
+    """The real roots of ``sum c_i x^i`` in ``[lo, hi]`` where it changes sign, in order.
+
+    Returns ``(roots, found)`` of shape ``(*lo.shape, n)``: the interval is cut where the
+    polynomial stops being monotone (the roots of its derivative, found the same way, down to
+    a linear derivative in closed form) and each piece holds at most one root, found by
+    multisection to the dtype's precision. Exact up to rounding for any coefficients, and
+    fixed work. Pieces without a sign change report ``found = False``. Not differentiable
+    (use it on detached values).
+    """
+    bits = _bits(lo.dtype)
+    steps = math.ceil(bits / math.log2(_SECTIONS))
+    # breakpoints need only half the digits: the polynomial is flat around them
+    points = _breakpoints(coeffs, lo, hi, math.ceil(steps / 2) + 1)
+    return _monotone_roots(coeffs, points[..., :-1], points[..., 1:], steps)
+
+
+def first_root(coeffs: Sequence[Tensor], lo: Tensor, hi: Tensor) -> tuple[Tensor, Tensor]:
+    """The smallest sign change of a polynomial in ``[lo, hi]`` (``hi`` if none), and whether
+    there is one; see ``polynomial_roots``."""
+    roots, found = polynomial_roots(coeffs, lo, hi)
+    first = torch.where(found, roots, torch.full_like(roots, math.inf)).amin(-1)
+    any_root = found.any(-1)
+    return torch.where(any_root, first, hi), any_root
+
+
+def detached_root(squared: Tensor) -> Tensor:
+    """``sqrt(max(squared, 0))`` for detached solver internals, as ``x * rsqrt(x)``.
+
+    On CPU ``torch.sqrt`` of more than a few dozen elements goes through MKL's threaded vector
+    library, whose thread wake-up dominates on a loaded machine; inside a loop of iterations
+    that adds up. ``rsqrt`` stays in ATen's own kernel. The value agrees to an ulp.
+    """
+    positive = squared > 0
+    safe = torch.where(positive, squared, torch.ones_like(squared))
+    return torch.where(positive, safe * torch.rsqrt(safe), torch.zeros_like(squared))
+
+
+# ------------------------------------------------------------------------------------------------
+# the model's pieces
+
+
+def _poly(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
+    """``1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8``, so that ``d = theta * poly``."""
+    k1, k2, k3, k4 = k
+    return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))
+
+
+def _slope(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
+    """``d'(theta) = 1 + 3 k1 theta^2 + 5 k2 theta^4 + 7 k3 theta^6 + 9 k4 theta^8``."""
+    k1, k2, k3, k4 = k
+    return 1 + theta2 * (3 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))
+
+
+def _size(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
+    """``1 + |k1| theta^2 + ... + |k4| theta^8``: the size of d's terms, for tolerances."""
+    return _poly([c.abs() for c in k], theta2)
+
+
+@torch.library.custom_op("unicam::kb4_limits", mutates_args=())
+def _limits_op(k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """``(theta_max, d(theta_max), fold)`` per camera from ``k = (..., [k1, k2, k3, k4])``."""
+    k1, k2, k3, k4 = k.unbind(-1)
+    lo = torch.zeros_like(k1)
+    # d' as a polynomial in s = theta^2, on s in [0, pi^2]
+    s_max, fold = first_root([1 + lo, 3 * k1, 5 * k2, 7 * k3, 9 * k4], lo, lo + math.pi**2)
+    theta_max = torch.where(fold, torch.sqrt(s_max), lo + math.pi)
+    return theta_max, theta_max * _poly((k1, k2, k3, k4), theta_max * theta_max), fold
+
+
+@_limits_op.register_fake
+def _(k):
+    shape = k.shape[:-1]
+    return k.new_empty(shape), k.new_empty(shape), k.new_empty(shape, dtype=torch.bool)
+
+
+def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor]:
+    """``(theta_max, d_max, fold)`` for the coefficient tensors ``k1..k4`` (detached).
+
+    ``theta_max`` is the first positive root of ``d'`` in ``(0, pi]`` where there is one
+    (``fold``), else ``pi``; ``d_max = d(theta_max)``.
+
+    Example:
+        >>> theta_max, d_max, fold = limits([torch.tensor(v) for v in (-0.1, 0.0, 0.0, 0.0)])
+        >>> round(theta_max.item() ** 2, 6), fold.item()  # 1 - 0.3 theta^2 = 0
+        (3.333333, True)
+    """
+    return _limits_op(torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1))
+
+
+@torch.library.custom_op("unicam::kb4_solve", mutates_args=())
+def _solve_op(
+    k: Tensor, r: Tensor, theta_max: Tensor, d_max: Tensor, fold: Tensor, iterations: int
+) -> Tensor:
+    """Solve ``d(theta) = min(r, d_max)`` on ``[0, theta_max]``: the best of the iterates.
+
+    Safeguarded Newton: a bracket ``[lo, hi]`` narrowed by the sign of the residual, the Newton
+    step where it stays inside and moves, bisection elsewhere. At a fold (``d'`` vanishing at
+    ``theta_max``) the root is nearly double and plain Newton only halves the error; there the
+    step is scaled by ``2 sqrt(D) / (sqrt(D) + sqrt(T))`` with ``D = d_max - d(theta)`` and
+    ``T = d_max - r``, which is Newton's method on ``sqrt(d_max - d)`` (linear at the fold) and
+    the plain step close to the root.
+    """
+    k = k.unbind(-1)
+    eps = epsilon(r.dtype)
+    t = torch.minimum(r, d_max)
+    T = detached_root(d_max - t)
+    lo = torch.zeros_like(t)
+    hi = lo + theta_max
+    # The chord of d, or at a fold the chord of sqrt(d_max - d) where that is smaller.
+    chord = theta_max * t / d_max
+    theta = torch.where(
+        fold, torch.minimum(chord, theta_max * (1 - T / detached_root(d_max))), chord
+    )
+    best, best_f = theta, torch.full_like(t, math.inf)
+    for i in range(iterations + 1):
+        theta2 = theta * theta
+        f = theta * _poly(k, theta2) - t
+        better = f.abs() < best_f
+        best, best_f = torch.where(better, theta, best), torch.where(better, f.abs(), best_f)
+        if i == iterations:
+            break
+        done = f.abs() <= 8 * eps * (t + theta * _size(k, theta2))
+        lo = torch.where(f < 0, theta, lo)
+        hi = torch.where(f > 0, theta, hi)
+        D = detached_root(d_max - t - f)
+        numerator = torch.where(fold, 2 * D, torch.ones_like(D))
+        denominator = torch.where(fold, D + T, torch.ones_like(D)) * _slope(k, theta2)
+        ok = denominator > 0
+        candidate = theta - f * numerator / torch.where(ok, denominator, torch.ones_like(D))
+        ok = ok & (candidate >= lo) & (candidate <= hi) & (candidate != theta)
+        theta = torch.where(done, theta, torch.where(ok, candidate, 0.5 * (lo + hi)))
+    return best
+
+
+@_solve_op.register_fake
+def _(k, r, theta_max, d_max, fold, iterations):
+    return r.new_empty(torch.broadcast_shapes(r.shape, theta_max.shape))
+
+
+def _theta_over_sin(theta: Tensor, sin: Tensor) -> Tensor:
+    """``theta / sin(theta)``, by its series near 0 where the quotient's gradient is noise."""
+    small = theta < 1e-3
+    t2 = theta * theta
+    series = 1 + t2 / 6 + 7 * t2 * t2 / 360
+    return torch.where(small, series, theta / torch.where(small, torch.ones_like(sin), sin))
+
+
+def _sin_over_theta(theta: Tensor) -> Tensor:
+    """``sin(theta) / theta``, by its series near 0 where the quotient's gradient is noise."""
+    small = theta.abs() < 1e-3
+    t2 = theta * theta
+    series = 1 - t2 / 6 + t2 * t2 / 120
+    safe = torch.where(small, torch.ones_like(theta), theta)
+    return torch.where(small, series, torch.sin(safe) / safe)
+
+
+class KB4(CameraModel):
+    """The Kannala-Brandt model with four coefficients, parameters ``[fx, fy, cx, cy, k1..k4]``.
+
+    The angle ``theta = atan2(sqrt(x^2 + y^2), z)`` from the optical axis maps to the distorted
+    radius ``d(theta) = theta (1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8)``, and
+    ``u = fx d(theta) x / sqrt(x^2 + y^2) + cx`` (the principal point on the axis). This is
+    OpenCV's ``cv2.fisheye``, Kalibr's ``pinhole-equi`` and Basalt's ``kb4``; ``atan2`` keeps
+    it defined past 90 degrees. Zero coefficients are the equidistant fisheye ``d = theta``.
+
+    Validity: ``theta < theta_max``, where ``theta_max`` is the first angle in ``(0, pi]`` at which
+    the distorted radius stops growing (the first root of ``d'``), or ``pi`` if it grows all the
+    way; the origin is invalid. Past ``theta_max`` two angles share a radius and the image
+    folds back. Unprojection solves ``d(theta) = r`` (``r = |m|``) on ``[0, theta_max]`` by
+    safeguarded Newton iterations and is valid for ``r < d(theta_max)`` where they converged;
+    its gradients are the implicit function theorem's.
+
+    Args:
+        fx: focal length in x, in pixels, > 0.
+        fy: focal length in y, in pixels, > 0.
+        cx: principal point x in pixels.
+        cy: principal point y in pixels.
+        k1: coefficient of theta^3 in d(theta), finite.
+        k2: coefficient of theta^5, finite.
+        k3: coefficient of theta^7, finite.
+        k4: coefficient of theta^9, finite.
+        size: optional image size ``(width, height)``.
+        dtype: of the parameter tensor (see ``Pinhole``).
+        device: of the parameter tensor (see ``Pinhole``).
+
+    Example:
+        The RealSense T265 (Basalt's calibration): a point in front, one 101 degrees off axis
+        (``cv2.fisheye.projectPoints`` gives the first, it refuses points behind the camera),
+        and the image corner, 113 degrees off axis.
+
+        >>> from unicam import KB4
+        >>> cam = KB4(286.6, 286.46, 422.28, 395.22, -0.00676, 0.04517, -0.04352, 0.00837)
+        >>> pixels, valid = cam.project(torch.tensor([[0.5, -0.2, 1.0], [1.0, 0.0, -0.2]]))
+        >>> pixels, valid
+        (tensor([[553.7874, 342.6428],
+                [873.3618, 395.2200]]), tensor([True, True]))
+        >>> rays, valid = cam.unproject(torch.tensor([[0.0, 0.0]]))
+        >>> valid.item(), round(torch.rad2deg(torch.acos(rays[0, 2])).item(), 1)
+        (True, 113.4)
+    """
+
+    name = "kb4"
+    param_names = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
+    _iterations = 12
+
+    def __init__(
+        self,
+        fx: Any,
+        fy: Any,
+        cx: Any,
+        cy: Any,
+        k1: Any,
+        k2: Any,
+        k3: Any,
+        k4: Any,
+        *,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(fx, fy, cx, cy, k1, k2, k3, k4, size=size, dtype=dtype, device=device)
+
+    @classmethod
+    def _project(cls, extra, x, y, z):
+        theta_max, _, _ = limits(extra)
+        # On the unit sphere, after scaling by the largest component so that neither huge nor
+        # tiny points over- or underflow: there rho = sin(theta), and rho = 0 is the axis.
+        scale = torch.maximum(torch.maximum(x.abs(), y.abs()), z.abs())
+        nonzero = scale * scale > tiny(x.dtype)
+        scale = torch.where(nonzero, scale, torch.ones_like(scale))
+        x, y = x / scale, y / scale
+        z = torch.where(nonzero, z / scale, torch.ones_like(z))  # the origin: any unit point
+        norm = torch.sqrt(x * x + y * y + z * z)
+        x, y, z = x / norm, y / norm, z / norm
+        rho, off_axis = nonzero_sqrt(x * x + y * y, tiny(x.dtype))
+        theta = torch.atan2(torch.where(off_axis, rho, torch.zeros_like(rho)), z)
+        # (x, y) d(theta) / rho = (x, y) (theta / sin theta) poly(theta^2)
+        factor = _theta_over_sin(theta, rho) * _poly(extra, theta * theta)
+        valid = nonzero & (theta < theta_max)
+        return x * factor, y * factor, valid
+
+    @classmethod
+    def _unproject(cls, extra, mx, my):
+        theta_max, d_max, fold = limits(extra)
+        eps = epsilon(mx.dtype)
+        r, nonzero = nonzero_sqrt(mx * mx + my * my, tiny(mx.dtype))
+        r = torch.where(nonzero, r, torch.zeros_like(r))
+        k = [c.detach() for c in extra]
+        theta = _solve_op(
+            torch.stack(torch.broadcast_tensors(*k), -1),
+            r.detach(),
+            theta_max,
+            d_max,
+            fold,
+            cls._iterations,
+        )
+        # One Newton step with r and the coefficients attached: the value stays (it is the
+        # root), the gradient is the implicit function theorem's, d theta = -d residual / d'.
+        inside = r < d_max
+        residual = theta * _poly(extra, theta * theta) - torch.where(inside, r, d_max)
+        slope = _slope(k, theta * theta)
+        error = residual.detach().abs()
+        converged = (
+            inside
+            & (slope > 0)
+            & (error <= 32 * eps * (r.detach() + theta * _size(k, theta * theta)))
+            # and the root pins theta down to half the digits (not so near the fold that a
+            # rounding error in d moves it far)
+            & (error <= math.sqrt(eps) * slope * (1 + theta))
+        )
+        step = residual / torch.where(converged, slope, torch.ones_like(slope))
+        theta = theta - torch.where(converged, step, torch.zeros_like(step))
+        valid = converged & (theta < theta_max)
+        # sin(theta) / r = sinc(theta) / poly(theta) on the solution: smooth through the centre
+        poly = _poly(extra, theta * theta)
+        factor = _sin_over_theta(theta) / torch.where(poly > 0, poly, torch.ones_like(poly))
+        return mx * factor, my * factor, torch.cos(theta), valid
