@@ -3,8 +3,9 @@
 For every model: a hypothesis strategy over its whole admissible parameter range (for the
 polynomial models, over realistic coefficients), the half-angle of its projection domain and the
 squared radius of its unprojection domain (in closed form, or with numpy for the polynomial
-models: the oracles the masks are checked against), and a reference calibration (EuRoC cam0
-from design.md; the T265 for KB4).
+models: np.roots for KB4, sign changes on a dense grid and plain forward evaluation for RadTan;
+the oracles the masks are checked against), and a reference calibration (EuRoC cam0 from
+design.md; the T265 for KB4).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, KB4, UCM, Pinhole
+from unicam import DS, EUCM, KB4, UCM, Pinhole, RadTan
 
 F64 = torch.float64
 
@@ -86,6 +87,90 @@ def kb4_r2_max(*k: float) -> float:
     return kb4_d(kb4_half_angle(*k), *k) ** 2
 
 
+# RadTan: the distortion is the gradient of (s + k1 s^2 / 2 + k2 s^3 / 3) / 2 + (p1 y + p2 x) s,
+# so its Jacobian is symmetric; its eigenvalues are at least min(1 + k1 s + k2 s^2,
+# 1 + 3 k1 s + 5 k2 s^2) - 6 |p| sqrt(s). The model's domain is the disk where that bound is
+# positive, capped at r = eps^-1/2 = 2^26 in float64.
+RADTAN_CAP = 2.0**26
+
+
+def radtan_distort(k1, k2, p1, p2, x, y):
+    s = x * x + y * y
+    radial = 1 + k1 * s + k2 * s * s
+    return (
+        x * radial + 2 * p1 * x * y + p2 * (s + 2 * x * x),
+        y * radial + p1 * (s + 2 * y * y) + 2 * p2 * x * y,
+    )
+
+
+def radtan_r_max(k1: float, k2: float, p1: float, p2: float) -> float:
+    """The first r where the eigenvalue bound reaches zero, by sign changes on a dense grid."""
+    a = 6 * math.hypot(p1, p2)
+    r = np.concatenate(([0.0], np.geomspace(1e-4, RADTAN_CAP, 200_001)))
+    best = math.inf
+    for b, c in ((k1, k2), (3 * k1, 5 * k2)):
+
+        def g(r, b=b, c=c):
+            return 1 - a * r + b * r**2 + c * r**4
+
+        bad = np.nonzero(g(r) <= 0)[0]
+        if len(bad):
+            lo, hi = r[bad[0] - 1], r[bad[0]]
+            for _ in range(100):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if g(mid) > 0 else (lo, mid)
+            best = min(best, hi)
+    return best
+
+
+def radtan_half_angle(*k: float) -> float:
+    return math.atan(min(radtan_r_max(*k), RADTAN_CAP))
+
+
+def _radtan_boundary(k, count=4096):
+    """The image of the domain's edge circle: angles psi, points (mx, my), their azimuths."""
+    r = radtan_r_max(*k)
+    psi = np.linspace(-math.pi, math.pi, count + 1)
+    mx, my = radtan_distort(*k, r * np.cos(psi), r * np.sin(psi))
+    azimuth = np.unwrap(np.arctan2(my, mx))
+    # the edge must wind once around the centre, monotonically, for "along phi" to be defined
+    assert np.all(np.diff(azimuth) > 0) and abs(azimuth[-1] - azimuth[0] - 2 * math.pi) < 1e-9
+    return r, psi, azimuth
+
+
+def radtan_r2_max(*k: float) -> float:
+    """The largest circle inside the unprojection domain (inf with no finite edge)."""
+    if radtan_r_max(*k) >= RADTAN_CAP:
+        return math.inf
+    r, psi, _ = _radtan_boundary(k)
+    mx, my = radtan_distort(*k, r * np.cos(psi), r * np.sin(psi))
+    return float((mx * mx + my * my).min())
+
+
+def radtan_r2_along(*args) -> np.ndarray:
+    """The squared radius of the unprojection domain along each azimuth phi (last argument)."""
+    *k, phi = args
+    phi = np.asarray(phi, dtype=float)
+    if radtan_r_max(*k) >= RADTAN_CAP:
+        return np.full(phi.shape, math.inf)
+    r, psi, azimuth = _radtan_boundary(k)
+    # the psi whose image has azimuth phi: bracket on the grid, then bisection
+    target = np.mod(phi - azimuth[0], 2 * math.pi) + azimuth[0]
+    index = np.clip(np.searchsorted(azimuth, target) - 1, 0, len(psi) - 2)
+    lo, hi = psi[index], psi[index + 1]
+
+    def azimuth_of(angle):
+        mx, my = radtan_distort(*k, r * np.cos(angle), r * np.sin(angle))
+        return np.mod(np.arctan2(my, mx) - target + math.pi, 2 * math.pi) - math.pi
+
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        below = azimuth_of(mid) < 0
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    mx, my = radtan_distort(*k, r * np.cos(lo), r * np.sin(lo))
+    return mx * mx + my * my
+
+
 @dataclass
 class Spec:
     model: type
@@ -93,10 +178,19 @@ class Spec:
     half_angle: Callable[..., float]  # projection domain: theta < half_angle(*extra)
     r2_max: Callable[..., float]  # unprojection domain: r^2 < r2_max(*extra), unscaled
     euroc: tuple[float, ...]  # a reference calibration (EuRoC cam0, 752 x 480)
+    # The unprojection domain's squared radius along each azimuth phi of the normalised image
+    # plane, where it is not a circle (RadTan with tangential terms); r2_max is then the
+    # largest circle inside it.
+    r2_along: Callable[..., np.ndarray] | None = None
 
     @property
     def name(self) -> str:
         return self.model.name
+
+    def r2_boundary(self, extra, phi: np.ndarray) -> np.ndarray:
+        if self.r2_along is None:
+            return np.full(np.shape(phi), self.r2_max(*extra))
+        return self.r2_along(*extra, phi)
 
     def camera(self, linear, extra, dtype=F64):
         return self.model(*linear, *extra, dtype=dtype)
@@ -173,6 +267,22 @@ SPECS = [
         kb4_half_angle,
         kb4_r2_max,
         T265_KB4,
+    ),
+    Spec(
+        RadTan,
+        # Pinhole-radtan calibrations: EuRoC k1 = -0.28, k2 = 0.074, |p| ~ 2e-4; wide lenses
+        # reach |k1| ~ 0.5 and |p| ~ 1e-3. These ranges include domains that end near 30 deg.
+        lambda: st.tuples(
+            st.floats(-0.5, 0.5),
+            st.floats(-0.2, 0.2),
+            st.floats(-0.005, 0.005),
+            st.floats(-0.005, 0.005),
+        ),
+        radtan_half_angle,
+        radtan_r2_max,
+        # EuRoC's own sensor.yaml (design.md): pinhole-radtan cam0, 752 x 480
+        (458.654, 457.296, 367.215, 248.375, -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
+        radtan_r2_along,
     ),
 ]
 SPEC_IDS = [spec.name for spec in SPECS]

@@ -22,7 +22,20 @@ EDGE_EXTRAS = {
         (0.1, 0.05, 0.05, 0.01),
         (-0.1, -0.05, -0.05, -0.01),
     ],
+    # zero distortion, EuRoC (no edge), tangential only (an edge at r = 1 / (6 |p|)), a radial
+    # fold, and strong coefficients with an edge near r = 0.7
+    "radtan": [
+        (0.0, 0.0, 0.0, 0.0),
+        (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
+        (0.0, 0.0, 0.005, 0.0),
+        (-0.3, 0.0, 0.0, 0.0),
+        (-0.5, -0.2, 0.005, 0.005),
+    ],
 }
+
+# RadTan's quintic term makes pixels 1e7 px out at 87 degrees, where finite differences drown
+# in rounding; sample it up to a normalised radius of 3, as the unprojection check does.
+PROJECT_GRADCHECK_LIMIT = {"radtan": math.atan(3.0)}
 
 # The origin, the axes both ways, points just either side of z = 0, tiny and large points.
 EDGE_POINTS = torch.tensor(
@@ -123,7 +136,8 @@ def reference_cases():
 def test_gradcheck_project(spec, extra):
     linear = torch.tensor([300.0, 310.0, 320.0, 240.0], dtype=F64)
     params = torch.cat((linear, torch.tensor(extra, dtype=F64))).requires_grad_(True)
-    limit = min(spec.half_angle(*extra), math.pi) - 0.05
+    limit = min(spec.half_angle(*extra), math.pi, PROJECT_GRADCHECK_LIMIT.get(spec.name, math.pi))
+    limit -= 0.05
     theta = torch.linspace(0.01, limit, 6, dtype=F64)
     points = (directions(theta, torch.linspace(0.3, 5.0, 6, dtype=F64)) * 2.5).requires_grad_(True)
     _, valid = spec.model.from_params(params.detach()).project(points.detach())

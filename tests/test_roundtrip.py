@@ -92,18 +92,19 @@ def test_projection_mask_is_the_exact_domain(spec, data, linear):
 @given(data=st.data(), linear=linear_params)
 def test_unprojection_mask_is_the_exact_domain(spec, data, linear):
     extra = data.draw(spec.extra(), label="extra")
-    r2_max = spec.r2_max(*extra)
+    phi = torch.linspace(-math.pi, math.pi, 9, dtype=F64)
+    # the domain's squared radius along each azimuth (a circle for all but RadTan)
+    r2_max = torch.from_numpy(spec.r2_boundary(extra, phi.numpy()))
     if spec.name == "ds":
         extra = (max(-0.999, min(0.999, extra[0])), extra[1])  # xi = +-1 covered above
     camera = spec.camera(linear, extra)
     fx, fy, cx, cy = linear
-    phi = torch.linspace(-math.pi, math.pi, 9, dtype=F64)
 
     def ring(r2):
-        r = math.sqrt(r2)
+        r = torch.sqrt(torch.as_tensor(r2, dtype=F64))
         return torch.stack((fx * r * torch.cos(phi) + cx, fy * r * torch.sin(phi) + cy), -1)
 
-    if math.isinf(r2_max):
+    if torch.isinf(r2_max).all():
         _, valid = camera.unproject(ring(1e6))
         assert valid.all()
         return

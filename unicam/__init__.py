@@ -11,7 +11,7 @@ Example:
 """
 
 from .base import Bound, CameraModel
-from .models import DS, EUCM, KB4, MODELS, UCM, Pinhole
+from .models import DS, EUCM, KB4, MODELS, UCM, Pinhole, RadTan
 
 __version__ = "0.1.0"
 
@@ -40,5 +40,6 @@ __all__ = [
     "Bound",
     "CameraModel",
     "Pinhole",
+    "RadTan",
     "get_model",
 ]

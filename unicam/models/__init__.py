@@ -4,9 +4,10 @@ from .ds import DS
 from .eucm import EUCM
 from .kb4 import KB4
 from .pinhole import Pinhole
+from .radtan import RadTan
 from .ucm import UCM
 
 # A new model is one new file and one entry here.
-MODELS = {model.name: model for model in (Pinhole, UCM, EUCM, DS, KB4)}
+MODELS = {model.name: model for model in (Pinhole, UCM, EUCM, DS, KB4, RadTan)}
 
-__all__ = ["DS", "EUCM", "KB4", "MODELS", "UCM", "Pinhole"]
+__all__ = ["DS", "EUCM", "KB4", "MODELS", "UCM", "Pinhole", "RadTan"]

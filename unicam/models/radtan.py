@@ -1,0 +1,319 @@
+"""Radial-tangential (Brown-Conrady) distortion: OpenCV's default model, Kalibr's pinhole-radtan."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from ..base import CameraModel, epsilon, safe_divide, tiny
+from .kb4 import detached_root, polynomial_roots, polyval
+
+
+def _radius_cap(dtype: torch.dtype) -> float:
+    """The largest normalised radius ``r = |(x, y)| / z`` in the domain: ``eps^-1/2``.
+
+    Past it the quintic radial term leaves the float range (in float32) long before anything
+    physical happens; it is 89.98 degrees off axis in float32, 90 - 9e-7 degrees in float64.
+    """
+    return epsilon(dtype) ** -0.5
+
+
+def _distort(k: Sequence[Tensor], x: Tensor, y: Tensor):
+    """``(mx, my)`` and the symmetric Jacobian ``(j11, j12, j22)`` of the distortion at (x, y)."""
+    k1, k2, p1, p2 = k
+    xx, yy, xy = x * x, y * y, x * y
+    s = xx + yy
+    radial = 1 + s * (k1 + s * k2)
+    slope = k1 + 2 * k2 * s  # d radial / d s
+    mx = x * radial + 2 * p1 * xy + p2 * (s + 2 * xx)
+    my = y * radial + p1 * (s + 2 * yy) + 2 * p2 * xy
+    j11 = radial + 2 * xx * slope + 2 * p1 * y + 6 * p2 * x
+    j12 = 2 * xy * slope + 2 * p1 * x + 2 * p2 * y
+    j22 = radial + 2 * yy * slope + 6 * p1 * y + 2 * p2 * x
+    return mx, my, j11, j12, j22
+
+
+def _size(k: Sequence[Tensor], x: Tensor, y: Tensor) -> Tensor:
+    """The size of the distortion's terms at (x, y), for tolerances."""
+    k1, k2, p1, p2 = k
+    s = x * x + y * y
+    r = detached_root(s)
+    return r * (1 + s * (k1.abs() + s * k2.abs())) + 3 * (p1.abs() + p2.abs()) * s
+
+
+@torch.library.custom_op("unicam::radtan_limits", mutates_args=())
+def _limits_op(k: Tensor) -> tuple[Tensor, Tensor]:
+    """``(r_max, fold)`` per camera from ``k = (..., [k1, k2, p1, p2])``; see ``RadTan``."""
+    k1, k2, p1, p2 = k.unbind(-1)
+    a = 6 * torch.sqrt(p1 * p1 + p2 * p2)
+    zero, one = torch.zeros_like(k1), torch.ones_like(k1)
+    cap = _radius_cap(k.dtype)
+    # g(r) = 1 - a r + b r^2 + c r^4 for (b, c) = (k1, k2) (the tangential eigenvalue radial)
+    # and (3 k1, 5 k2) (the radial one, d(r radial)/dr): roots in r in [0, 1] and, as the
+    # roots of w^4 g(1 / w) = c + b w^2 - a w^3 + w^4, in w = 1 / r in [1 / cap, 1].
+    b = torch.stack((k1, 3 * k1, k1, 3 * k1), -1)
+    c = torch.stack((k2, 5 * k2, k2, 5 * k2), -1)
+    a, zero4, one4 = a[..., None].expand(b.shape), zero[..., None] + 0 * b, one[..., None] + 0 * b
+    near = torch.tensor([True, True, False, False], device=k.device)
+    coeffs = [
+        torch.where(near, one4, c),
+        torch.where(near, -a, zero4),
+        b,
+        torch.where(near, zero4, -a),
+        torch.where(near, c, one4),
+    ]
+    lo = torch.where(near, zero4, one4 / cap)
+    roots, found = polynomial_roots(coeffs, lo, one4)
+    first = torch.where(found, roots, math.inf).amin(-1)  # the smallest r in [0, 1]
+    last = torch.where(found, roots, -math.inf).amax(-1)  # the largest w: smallest r >= 1
+    found = found.any(-1)
+    near_root, far_root = first[..., :2], 1 / torch.where(found[..., 2:], last[..., 2:], 1.0)
+    far_root = torch.where(found[..., 2:], far_root, math.inf)
+    r_max = torch.where(found[..., :2], near_root, far_root).amin(-1)
+    # without tangential terms the radial root is a fold: d(r radial)/dr = 0 there
+    fold = (a[..., 0] == 0) & (r_max < cap)
+    return r_max, fold
+
+
+@_limits_op.register_fake
+def _(k):
+    shape = k.shape[:-1]
+    return k.new_empty(shape), k.new_empty(shape, dtype=torch.bool)
+
+
+def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
+    """``(r_max, fold)`` for the coefficient tensors ``k1, k2, p1, p2`` (detached).
+
+    ``r_max`` is the radius (normalised, undistorted) of the disk on which the distortion is
+    invertible by the criterion of ``RadTan``, ``inf`` where that holds everywhere; ``fold``
+    where the radial profile itself turns there (no tangential terms).
+
+    Example:
+        >>> r_max, fold = limits([torch.tensor(v) for v in (-0.3, 0.0, 0.0, 0.0)])
+        >>> round(r_max.item() ** 2, 6), fold.item()  # d(r (1 - 0.3 r^2)) / dr = 1 - 0.9 r^2
+        (1.111111, True)
+    """
+    return _limits_op(torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1))
+
+
+@torch.library.custom_op("unicam::radtan_solve", mutates_args=())
+def _solve_op(
+    k: Tensor, mx: Tensor, my: Tensor, r_top: Tensor, fold: Tensor, radial: int, planar: int
+) -> tuple[Tensor, Tensor]:
+    """Solve ``distort(x, y) = (mx, my)`` on ``|(x, y)| <= r_top``, detached.
+
+    First the radial part ``r (1 + k1 r^2 + k2 r^4) = |m|``: a per-camera grid of radii
+    ``r_top 2^-j`` brackets the root within a factor of 2, interpolation starts and safeguarded
+    Newton (at a fold Newton on ``sqrt(rho_max - rho)``, as in KB4) finishes it. Then Newton
+    on the full 2D map from ``r m / |m|``, each step kept inside the disk.
+    """
+    k1, k2, p1, p2 = k.unbind(-1)
+    eps = epsilon(mx.dtype)
+    t = detached_root(mx * mx + my * my)
+    # -- radial: bracket on the grid, ascending r_top 2^-(J-1) ... r_top
+    levels = 48 if mx.dtype == torch.float64 else 32
+    scale = torch.tensor(
+        [2.0 ** -(levels - 1 - i) for i in range(levels)], dtype=mx.dtype, device=mx.device
+    )
+    grid_r = r_top[..., None] * scale
+    grid_rho = polyval([0, 1, 0, k1, 0, k2], grid_r, 1)
+    shape = torch.broadcast_shapes(t.shape, r_top.shape)
+    t = t.expand(shape)
+    count = (grid_rho < t[..., None]).sum(-1, keepdim=True)
+    grid_r = torch.cat((torch.zeros_like(grid_r[..., :1]), grid_r, grid_r[..., -1:]), -1)
+    grid_rho = torch.cat((torch.zeros_like(grid_rho[..., :1]), grid_rho, grid_rho[..., -1:]), -1)
+    grid_r, grid_rho = grid_r.expand(*shape, levels + 2), grid_rho.expand(*shape, levels + 2)
+    lo, hi = grid_r.gather(-1, count)[..., 0], grid_r.gather(-1, count + 1)[..., 0]
+    rho_lo, rho_hi = grid_rho.gather(-1, count)[..., 0], grid_rho.gather(-1, count + 1)[..., 0]
+    edge = r_top < _radius_cap(mx.dtype)
+    target = torch.minimum(t, rho_hi)
+    # interpolate rho, or near an edge sqrt(rho_max - rho), which stays linear at a fold
+    rho_max = grid_rho[..., -1]
+    g_lo, g_hi = detached_root(rho_max - rho_lo), detached_root(rho_max - rho_hi)
+    g_t = detached_root(rho_max - target)
+    rise = torch.where(edge, g_lo - g_t, target - rho_lo)
+    gap = torch.where(edge, g_lo - g_hi, rho_hi - rho_lo)
+    r = lo + (hi - lo) * (rise / torch.where(gap > 0, gap, torch.ones_like(gap))).clamp(0, 1)
+    # Along the direction of m the distortion's radial component is h(r) = rho(r) + tau r^2,
+    # tau = 3 (p1 sin + p2 cos), which increases on the whole disk (h' >= the eigenvalue
+    # bound); at the disk's edge in the worst direction h' = 0: a fold, handled as in KB4.
+    unit_x = mx / torch.where(t > 0, t, torch.ones_like(t))
+    unit_y = my / torch.where(t > 0, t, torch.ones_like(t))
+    tau = 3 * (p1 * unit_y + p2 * unit_x)
+    lo, hi = torch.zeros_like(r), torch.zeros_like(r) + r_top
+    h_max = polyval([0, 1, tau, k1, 0, k2], r_top)
+    target = torch.minimum(t, h_max)
+    T = detached_root(h_max - target)
+    for _ in range(radial):
+        s = r * r
+        f = r * (1 + s * (k1 + s * k2)) + tau * s - target
+        lo = torch.where(f < 0, r, lo)
+        hi = torch.where(f > 0, r, hi)
+        D = detached_root(h_max - target - f)
+        numerator = torch.where(edge, 2 * D, torch.ones_like(D))
+        slope = 1 + s * (3 * k1 + 5 * k2 * s) + 2 * tau * r
+        denominator = torch.where(edge, D + T, torch.ones_like(D)) * slope
+        ok = denominator > 0
+        candidate = r - f * numerator / torch.where(ok, denominator, torch.ones_like(D))
+        ok = ok & (candidate >= lo) & (candidate <= hi) & (candidate != r)
+        done = f.abs() <= 8 * eps * (target + r * (1 + s * (k1.abs() + s * k2.abs())))
+        r = torch.where(done, r, torch.where(ok, candidate, 0.5 * (lo + hi)))
+    # -- planar Newton from the radial solution along m
+    direction = r / torch.where(t > 0, t, torch.ones_like(t))
+    x, y = mx * direction, my * direction
+    kk = (k1, k2, p1, p2)
+    limit = r_top * r_top
+    for _ in range(planar):
+        fx_, fy_, j11, j12, j22 = _distort(kk, x, y)
+        ex, ey = fx_ - mx, fy_ - my
+        det = j11 * j22 - j12 * j12
+        ok = (det > 0) & (j11 > 0)
+        det = torch.where(ok, det, torch.ones_like(det))
+        dx = torch.where(ok, (j22 * ex - j12 * ey) / det, torch.zeros_like(det))
+        dy = torch.where(ok, (j11 * ey - j12 * ex) / det, torch.zeros_like(det))
+        nx, ny = x - dx, y - dy
+        # a step that leaves the disk goes half-way to its edge instead
+        outside = nx * nx + ny * ny >= limit
+        x = torch.where(outside, 0.5 * (x + nx), nx)
+        y = torch.where(outside, 0.5 * (y + ny), ny)
+    # keep what failed to converge bounded: onto the disk's edge
+    s = x * x + y * y
+    shrink = torch.where(s > limit, r_top / detached_root(torch.where(s > limit, s, limit)), 1.0)
+    return x * shrink, y * shrink
+
+
+@_solve_op.register_fake
+def _(k, mx, my, r_top, fold, radial, planar):
+    shape = torch.broadcast_shapes(mx.shape, r_top.shape)
+    return mx.new_empty(shape), mx.new_empty(shape)
+
+
+class RadTan(CameraModel):
+    """The pinhole camera with radial-tangential distortion, ``[fx, fy, cx, cy, k1, k2, p1, p2]``.
+
+    The pinhole point ``(x', y') = (x, y) / z``, ``s = x'^2 + y'^2``, is distorted to
+    ``mx = x' (1 + k1 s + k2 s^2) + 2 p1 x' y' + p2 (s + 2 x'^2)``,
+    ``my = y' (1 + k1 s + k2 s^2) + p1 (s + 2 y'^2) + 2 p2 x' y'``, and
+    ``u = fx mx + cx``. This is OpenCV's default model with ``D = [k1, k2, p1, p2]``, Kalibr's
+    ``pinhole-radtan`` (``[k1, k2, r1, r2]``) and the model of EuRoC's ``sensor.yaml``.
+
+    Validity: ``z`` above a relative epsilon of ``|P|`` (as for ``Pinhole``) and
+    ``sqrt(s) < r_max``: the disk on which the distortion is invertible. The map is the
+    gradient of ``(s + k1 s^2 / 2 + k2 s^3 / 3) / 2 + (p1 y' + p2 x') s``, so its Jacobian is
+    symmetric, and where the Jacobian is positive definite on a disk the map is one-to-one
+    there. Its eigenvalues are at least ``min(1 + k1 s + k2 s^2, 1 + 3 k1 s + 5 k2 s^2) -
+    6 |(p1, p2)| sqrt(s)`` (the radial profile's two eigenvalues less the tangential part's
+    spectral norm), so ``r_max`` is the first radius at which that bound reaches zero: exactly
+    where the radial profile ``r (1 + k1 r^2 + k2 r^4)`` turns when ``p1 = p2 = 0``, within
+    ``O(p^2)`` of the exact limit otherwise. ``r_max`` is ``inf`` (the whole half-space, up to
+    ``eps^-1/2`` where the quintic term would overflow float32) when the bound stays positive,
+    as for EuRoC's calibration. Unprojection solves the 2D distortion by Newton iterations
+    and is valid where they converged to a point inside the disk; the unprojection domain is
+    the disk's image, a circle only without tangential terms.
+
+    Args:
+        fx: focal length in x, in pixels, > 0.
+        fy: focal length in y, in pixels, > 0.
+        cx: principal point x in pixels.
+        cy: principal point y in pixels.
+        k1: radial coefficient of s, finite.
+        k2: radial coefficient of s^2, finite.
+        p1: tangential coefficient, finite.
+        p2: tangential coefficient, finite.
+        size: optional image size ``(width, height)``.
+        dtype: of the parameter tensor (see ``Pinhole``).
+        device: of the parameter tensor (see ``Pinhole``).
+
+    Example:
+        EuRoC's cam0 (its ``sensor.yaml``), as ``cv2.projectPoints`` and ``cv2.undistortPoints``
+        (iterated to convergence) give it: a point, and the ray of the top-left pixel.
+
+        >>> from unicam import RadTan
+        >>> cam = RadTan(458.654, 457.296, 367.215, 248.375,
+        ...              -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05, size=(752, 480))
+        >>> cam.project(torch.tensor([0.4, -0.3, 1.0]))
+        (tensor([538.5093, 120.3083]), tensor(True))
+        >>> rays, valid = cam.unproject(torch.tensor([0.0, 0.0]))
+        >>> rays[:2] / rays[2], valid  # x / z, y / z
+        (tensor([-1.0967, -0.7445]), tensor(True))
+    """
+
+    name = "radtan"
+    param_names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+    # mirroring x (x' -> -x') maps the model onto itself with p2 -> -p2; mirroring y, p1 -> -p1
+    odd_under_flip = {"x": ("p2",), "y": ("p1",)}
+    _radial_iterations = 10
+    _planar_iterations = 10
+
+    def __init__(
+        self,
+        fx: Any,
+        fy: Any,
+        cx: Any,
+        cy: Any,
+        k1: Any,
+        k2: Any,
+        p1: Any,
+        p2: Any,
+        *,
+        size: Sequence[int] | None = None,
+        dtype: torch.dtype | None = None,
+        device: torch.device | str | None = None,
+    ) -> None:
+        super().__init__(fx, fy, cx, cy, k1, k2, p1, p2, size=size, dtype=dtype, device=device)
+
+    @classmethod
+    def _project(cls, extra, x, y, z):
+        r_max, _ = limits(extra)
+        limit = torch.minimum(r_max, torch.full_like(r_max, _radius_cap(x.dtype)))
+        d2 = x * x + y * y + z * z
+        forward = (d2 > tiny(x.dtype)) & (z > 0) & (z * z > epsilon(x.dtype) ** 2 * d2)
+        xp, yp = safe_divide(x, z, forward), safe_divide(y, z, forward)
+        inside = xp * xp + yp * yp < limit * limit
+        valid = forward & inside
+        # outside the disk the polynomial may overflow: distort a harmless point instead
+        xp = torch.where(inside, xp, torch.zeros_like(xp))
+        yp = torch.where(inside, yp, torch.zeros_like(yp))
+        mx, my, *_ = _distort(extra, xp, yp)
+        return mx, my, valid
+
+    @classmethod
+    def _unproject(cls, extra, mx, my):
+        r_max, fold = limits(extra)
+        eps = epsilon(mx.dtype)
+        r_top = torch.minimum(r_max, torch.full_like(r_max, _radius_cap(mx.dtype)))
+        k = [c.detach() for c in extra]
+        x, y = _solve_op(
+            torch.stack(torch.broadcast_tensors(*k), -1),
+            mx.detach(),
+            my.detach(),
+            r_top,
+            fold,
+            cls._radial_iterations,
+            cls._planar_iterations,
+        )
+        # One Newton step with m and the coefficients attached: the value stays (it is the
+        # root), the gradient is the implicit function theorem's, d x = -J^-1 d residual.
+        fx_, fy_, j11, j12, j22 = _distort(extra, x, y)
+        j11, j12, j22 = j11.detach(), j12.detach(), j22.detach()
+        ex, ey = fx_ - mx, fy_ - my
+        det = j11 * j22 - j12 * j12
+        error = detached_root(ex.detach() ** 2 + ey.detach() ** 2)
+        t = detached_root(mx.detach() ** 2 + my.detach() ** 2)
+        converged = (
+            (det > 0)
+            & (j11 > 0)
+            & (error <= 32 * eps * (t + _size(k, x, y)))
+            & (x * x + y * y < r_top * r_top)
+        )
+        det = torch.where(converged, det, torch.ones_like(det))
+        dx = (j22 * ex - j12 * ey) / det
+        dy = (j11 * ey - j12 * ex) / det
+        x = x - torch.where(converged, dx, torch.zeros_like(dx))
+        y = y - torch.where(converged, dy, torch.zeros_like(dy))
+        inverse_norm = torch.rsqrt(x * x + y * y + 1)
+        return x * inverse_norm, y * inverse_norm, inverse_norm, converged
