@@ -4,7 +4,8 @@
 
 OpenCV has no Double Sphere model; the reference is cv2.omnidir.initUndistortRectifyMap
 building the UCM (Mei) map, the closest thing it offers. unicam builds the EuRoC cam0 DS map
-(and the UCM one, for a like-for-like row), eagerly and with the torch.compile-fused kernel.
+(and the UCM one, for a like-for-like row), eagerly in float64 and with the torch.compile-fused
+kernel, which computes in float32 (about 1e-4 px from the float64 maps).
 Times are the best of N runs (robust to other load on the machine); ratios are OpenCV's time
 over unicam's, so > 1 means unicam is faster.
 """
@@ -54,7 +55,11 @@ def opencv_ucm():
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=30)
+    parser.add_argument("--threads", type=int, default=None, help="torch and OpenCV threads")
     args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+        cv2.setNumThreads(args.threads)
     rows = [("cv2.omnidir.initUndistortRectifyMap, UCM", opencv_ucm())]
     rows.append(("unicam remap_maps, UCM, eager", lambda: remap_maps(UCM_EUROC, VIEW)))
     rows.append(("unicam remap_maps, DS, eager", lambda: remap_maps(DS_EUROC, VIEW)))
@@ -62,10 +67,16 @@ def main() -> None:
     remap_maps(DS_EUROC, VIEW, compile=True)
     compile_seconds = time.perf_counter() - start
     rows.append(
-        ("unicam remap_maps, DS, compile=True", lambda: remap_maps(DS_EUROC, VIEW, compile=True))
+        (
+            "unicam remap_maps, DS, compile=True (float32 kernel)",
+            lambda: remap_maps(DS_EUROC, VIEW, compile=True),
+        )
     )
     rows.append(
-        ("unicam remap_maps, UCM, compile=True", lambda: remap_maps(UCM_EUROC, VIEW, compile=True))
+        (
+            "unicam remap_maps, UCM, compile=True (float32 kernel)",
+            lambda: remap_maps(UCM_EUROC, VIEW, compile=True),
+        )
     )
     times = [(name, best_of(function, args.repeat)) for name, function in rows]
     reference = times[0][1]

@@ -295,13 +295,13 @@ def test_rotation_follows_opencv_meaning():
 
 
 def test_compiled_maps_equal_eager_maps():
-    small = EUROC_DS.resize((94, 60))
-    view = Pinhole(40.0, 40.0, 46.5, 29.5, size=(94, 60))
+    small = EUROC_DS.resize((188, 120))
+    view = Pinhole(75.0, 75.0, 93.5, 59.5, size=(188, 120))
     eager = remap_maps(small, view)
     fused = remap_maps(small, view, compile=True)
     assert np.array_equal(eager[2], fused[2])
-    np.testing.assert_allclose(fused[0], eager[0], atol=1e-4)
-    np.testing.assert_allclose(fused[1], eager[1], atol=1e-4)
+    np.testing.assert_allclose(fused[0], eager[0], atol=1e-3)  # float32 kernel
+    np.testing.assert_allclose(fused[1], eager[1], atol=1e-3)
 
 
 def test_pinhole_for_a_lens_past_180_degrees_stays_within_max_angle():

@@ -117,17 +117,24 @@ def source_pixels(
     return pixels, valid
 
 
-_compiled_source_pixels = None
+def _float32_maps(*args) -> tuple[Tensor, Tensor, Tensor]:
+    """``source_pixels`` split into the two contiguous float32 maps cv2.remap takes."""
+    pixels, valid = source_pixels(*args)
+    pixels = pixels.to(torch.float32)
+    return pixels[..., 0].contiguous(), pixels[..., 1].contiguous(), valid
 
 
-def _fused_source_pixels(*args):
-    """``source_pixels`` through ``torch.compile``: one fused loop instead of ~60 passes over
-    the image. The first call per (models, size) compiles for a few seconds; later calls reuse
-    it, also for other parameter values."""
-    global _compiled_source_pixels
-    if _compiled_source_pixels is None:
-        _compiled_source_pixels = torch.compile(source_pixels, dynamic=False)
-    return _compiled_source_pixels(*args)
+_compiled_maps = None
+
+
+def _fused_float32_maps(*args) -> tuple[Tensor, Tensor, Tensor]:
+    """``_float32_maps`` through ``torch.compile``: one fused loop that writes the float32 maps
+    instead of ~60 passes over the image. The first call per (models, size) compiles for a few
+    seconds; later calls reuse it, for any parameter values."""
+    global _compiled_maps
+    if _compiled_maps is None:
+        _compiled_maps = torch.compile(_float32_maps, dynamic=False)
+    return _compiled_maps(*args)
 
 
 def remap_maps(
@@ -140,7 +147,7 @@ def remap_maps(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Maps for ``cv2.remap(image, map_x, map_y, interpolation, borderMode=cv2.BORDER_CONSTANT)``.
 
-    Computed in float64 and returned as float32 arrays, absolute source pixels with pixel
+    Computed in float64 (float32 with ``compile=True``) and returned as float32 arrays, absolute source pixels with pixel
     centres at integers, exactly what ``cv2.remap`` and ``cv2.initUndistortRectifyMap`` use.
 
     Args:
@@ -149,8 +156,10 @@ def remap_maps(
         size: destination ``(width, height)``; ``dst.size`` when omitted.
         R: optional ``(3, 3)`` rotation from the source frame to the destination frame
             (OpenCV's ``R1``/``R2``).
-        compile: build the maps with a ``torch.compile``-fused kernel (needs a C++ compiler
-            for the CPU; pays off when many maps of one size are built).
+        compile: build the maps with a ``torch.compile``-fused kernel computed in float32
+            (about 1e-4 px from the float64 maps, far below cv2.remap's 1/32 px interpolation
+            grid; needs a C++ compiler for the CPU; the first call per models and size
+            compiles for a few seconds).
 
     Returns:
         ``(map_x, map_y, valid)``: two ``(H, W)`` float32 arrays and the ``(H, W)`` bool mask;
@@ -170,15 +179,14 @@ def remap_maps(
             raise ValueError(
                 f"remap_maps takes single cameras; {name} has batch shape {tuple(camera.batch_shape)}"
             )
-    build = _fused_source_pixels if compile else source_pixels
-    with torch.no_grad():
-        pixels, valid = build(src.to(torch.float64), dst.to(torch.float64), size, R)
-    pixels = pixels.cpu().numpy().astype(np.float32)
-    return (
-        np.ascontiguousarray(pixels[..., 0]),
-        np.ascontiguousarray(pixels[..., 1]),
-        valid.cpu().numpy(),
+    # The fused kernel computes in float32: its ~1e-4 px error is far below the 1/32 px grid
+    # cv2.remap interpolates on; the eager path computes in float64.
+    build, dtype = (
+        (_fused_float32_maps, torch.float32) if compile else (_float32_maps, torch.float64)
     )
+    with torch.no_grad():
+        map_x, map_y, valid = build(src.to(dtype), dst.to(dtype), size, R)
+    return map_x.cpu().numpy(), map_y.cpu().numpy(), valid.cpu().numpy()
 
 
 def remap_grid(
