@@ -10,8 +10,12 @@ Example:
     True
 """
 
+# The submodules, so that `import unicam` is enough for unicam.io.load, unicam.rectify, ...
+from . import convert, io, learn, rectify, synthetic, warp
 from .base import Bound, CameraModel
 from .models import DS, EUCM, KB4, MODELS, UCM, Pinhole, RadTan
+from .models.cylindrical import Cylindrical
+from .models.equirectangular import Equirectangular
 
 __version__ = "0.1.0"
 
@@ -34,6 +38,8 @@ def get_model(name: str) -> type[CameraModel]:
 __all__ = [
     "DS",
     "EUCM",
+    "Cylindrical",
+    "Equirectangular",
     "KB4",
     "MODELS",
     "UCM",
@@ -42,4 +48,10 @@ __all__ = [
     "Pinhole",
     "RadTan",
     "get_model",
+    "convert",
+    "io",
+    "learn",
+    "rectify",
+    "synthetic",
+    "warp",
 ]

@@ -29,7 +29,7 @@ class Cylindrical(CameraModel):
         device: of the parameter tensor (see ``Pinhole``).
 
     Example:
-        >>> from unicam.models.cylindrical import Cylindrical
+        >>> from unicam import Cylindrical
         >>> cylinder = Cylindrical(100., 100., 320., 240.)
         >>> pixels, valid = cylinder.project(torch.tensor([[1., 1., 0.], [0., 1., 0.]]))
         >>> pixels[0].round(decimals=2), valid

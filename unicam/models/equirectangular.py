@@ -31,7 +31,7 @@ class Equirectangular(CameraModel):
         device: of the parameter tensor (see ``Pinhole``).
 
     Example:
-        >>> from unicam.models.equirectangular import Equirectangular
+        >>> from unicam import Equirectangular
         >>> pano = Equirectangular.full((512, 256))
         >>> pixels, valid = pano.project(torch.tensor([[0., 0., 1.], [0., 0., -1.], [1., 0., 0.]]))
         >>> pixels
