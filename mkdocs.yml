@@ -16,6 +16,7 @@ nav:
   - Home: index.md
   - Rectification and conversion: rectification.md
   - Calibration files: calibration-files.md
+  - Command line: command-line.md
   - API reference: api.md
 
 markdown_extensions:

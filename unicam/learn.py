@@ -23,8 +23,8 @@ Example:
     >>> learnable = LearnableCamera.from_size(UCM, (384, 256))
     >>> learnable()
     UCM(fx=320, fy=320, cx=191.5, cy=127.5, alpha=0.5, size=(384, 256))
-    >>> [name for name, _ in learnable.named_parameters()]
-    ['raw']
+    >>> sum(p.numel() for p in learnable.parameters())  # one raw value per parameter
+    5
 """
 
 from __future__ import annotations
