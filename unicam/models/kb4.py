@@ -23,6 +23,7 @@ from ..base import CameraModel, epsilon, nonzero_sqrt, tiny
 # polynomial helpers: batched, fixed work (no data-dependent Python control flow)
 
 _SECTIONS = 64  # samples per interval and step of the multisection root search: 6 bits a step
+_TABLE = 16  # angles per camera in the table that brackets each unprojection's root
 
 
 def polyval(coeffs: Sequence[Any], x: Tensor, trailing: int = 0) -> Tensor:
@@ -185,42 +186,53 @@ def _solve_op(
 ) -> Tensor:
     """Solve ``d(theta) = min(r, d_max)`` on ``[0, theta_max]``: the best of the iterates.
 
-    Safeguarded Newton: a bracket ``[lo, hi]`` narrowed by the sign of the residual, the Newton
-    step where it stays inside and moves, bisection elsewhere. At a fold (``d'`` vanishing at
+    A per-camera table of ``d`` at 16 angles brackets the root; interpolation starts Newton
+    there, safeguarded: the bracket narrows with the sign of the residual, and a step that
+    leaves it or does not move is replaced by bisection. At a fold (``d'`` vanishing at
     ``theta_max``) the root is nearly double and plain Newton only halves the error; there the
     step is scaled by ``2 sqrt(D) / (sqrt(D) + sqrt(T))`` with ``D = d_max - d(theta)`` and
     ``T = d_max - r``, which is Newton's method on ``sqrt(d_max - d)`` (linear at the fold) and
-    the plain step close to the root.
+    the plain step close to the root; the last cell interpolates ``sqrt(d_max - d)`` too.
     """
     k = k.unbind(-1)
-    eps = epsilon(r.dtype)
     t = torch.minimum(r, d_max)
+    shape = torch.broadcast_shapes(t.shape, theta_max.shape)
+    t = t.expand(shape)
     T = detached_root(d_max - t)
-    lo = torch.zeros_like(t)
-    hi = lo + theta_max
-    # The chord of d, or at a fold the chord of sqrt(d_max - d) where that is smaller.
-    chord = theta_max * t / d_max
-    theta = torch.where(
-        fold, torch.minimum(chord, theta_max * (1 - T / detached_root(d_max))), chord
+    # -- the bracket from the table
+    cells = _TABLE
+    grid = theta_max[..., None] * torch.linspace(
+        0.0, 1.0, cells + 1, dtype=t.dtype, device=t.device
     )
+    grid_d = grid * _poly([c[..., None] for c in k], grid * grid)
+    cell = (grid_d[..., 1:] < t[..., None]).sum(-1, keepdim=True).clamp(max=cells - 1)
+    grid, grid_d = grid.expand(*shape, cells + 1), grid_d.expand(*shape, cells + 1)
+    lo, hi = grid.gather(-1, cell)[..., 0], grid.gather(-1, cell + 1)[..., 0]
+    d_lo, d_hi = grid_d.gather(-1, cell)[..., 0], grid_d.gather(-1, cell + 1)[..., 0]
+    top = fold & (cell[..., 0] == cells - 1)
+    g_lo = detached_root(d_max - d_lo)
+    rise = torch.where(top, g_lo - T, t - d_lo)
+    gap = torch.where(top, g_lo, d_hi - d_lo)
+    theta = lo + (hi - lo) * (rise / torch.where(gap > 0, gap, 1.0)).clamp(0, 1)
+    # -- safeguarded Newton
     best, best_f = theta, torch.full_like(t, math.inf)
     for i in range(iterations + 1):
         theta2 = theta * theta
         f = theta * _poly(k, theta2) - t
-        better = f.abs() < best_f
-        best, best_f = torch.where(better, theta, best), torch.where(better, f.abs(), best_f)
+        size = f.abs()
+        better = size < best_f
+        best, best_f = torch.where(better, theta, best), torch.where(better, size, best_f)
         if i == iterations:
             break
-        done = f.abs() <= 8 * eps * (t + theta * _size(k, theta2))
         lo = torch.where(f < 0, theta, lo)
         hi = torch.where(f > 0, theta, hi)
         D = detached_root(d_max - t - f)
-        numerator = torch.where(fold, 2 * D, torch.ones_like(D))
-        denominator = torch.where(fold, D + T, torch.ones_like(D)) * _slope(k, theta2)
+        numerator = torch.where(fold, 2 * D, 1.0)
+        denominator = torch.where(fold, D + T, 1.0) * _slope(k, theta2)
         ok = denominator > 0
-        candidate = theta - f * numerator / torch.where(ok, denominator, torch.ones_like(D))
+        candidate = theta - f * numerator / torch.where(ok, denominator, 1.0)
         ok = ok & (candidate >= lo) & (candidate <= hi) & (candidate != theta)
-        theta = torch.where(done, theta, torch.where(ok, candidate, 0.5 * (lo + hi)))
+        theta = torch.where(ok, candidate, 0.5 * (lo + hi))
     return best
 
 
@@ -293,7 +305,7 @@ class KB4(CameraModel):
 
     name = "kb4"
     param_names = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
-    _iterations = 12
+    _iterations = 7
 
     def __init__(
         self,
@@ -354,7 +366,7 @@ class KB4(CameraModel):
         error = residual.detach().abs()
         converged = (
             inside
-            & (slope > 0)
+            & (slope > math.sqrt(tiny(mx.dtype)))
             & (error <= 32 * eps * (r.detach() + theta * _size(k, theta * theta)))
             # and the root pins theta down to half the digits (not so near the fold that a
             # rounding error in d moves it far)
