@@ -114,51 +114,52 @@ def _solve_op(
     k1, k2, p1, p2 = k.unbind(-1)
     eps = epsilon(mx.dtype)
     t = detached_root(mx * mx + my * my)
-    # -- radial: bracket on the grid, ascending r_top 2^-(J-1) ... r_top
-    levels = 48 if mx.dtype == torch.float64 else 32
-    scale = torch.tensor(
-        [2.0 ** -(levels - 1 - i) for i in range(levels)], dtype=mx.dtype, device=mx.device
-    )
-    grid_r = r_top[..., None] * scale
-    grid_rho = polyval([0, 1, 0, k1, 0, k2], grid_r, 1)
+    # -- radial. Along the direction of m the distortion's radial component is
+    # h(r) = rho(r) + tau r^2 with rho(r) = r (1 + k1 r^2 + k2 r^4), tau = 3 (p1 sin + p2 cos);
+    # h increases on the whole disk (h' >= the eigenvalue bound) and turns at its edge in the
+    # worst direction: a fold, handled as in KB4.
     shape = torch.broadcast_shapes(t.shape, r_top.shape)
     t = t.expand(shape)
+    unit_x = mx / torch.where(t > 0, t, 1.0)
+    unit_y = my / torch.where(t > 0, t, 1.0)
+    tau = 3 * (p1 * unit_y + p2 * unit_x)
+    h = [0, 1, tau, k1, 0, k2]
+    # a per-camera grid of radii r_top 2^-j (ascending) brackets the root of rho(r) = |m|
+    levels = 32
+    scale = [2.0 ** -(levels - 1 - i) for i in range(levels)]
+    grid_r = r_top[..., None] * torch.tensor(scale, dtype=mx.dtype, device=mx.device)
+    grid_rho = polyval([0, 1, 0, k1, 0, k2], grid_r, 1)
     count = (grid_rho < t[..., None]).sum(-1, keepdim=True)
     grid_r = torch.cat((torch.zeros_like(grid_r[..., :1]), grid_r, grid_r[..., -1:]), -1)
-    grid_rho = torch.cat((torch.zeros_like(grid_rho[..., :1]), grid_rho, grid_rho[..., -1:]), -1)
-    grid_r, grid_rho = grid_r.expand(*shape, levels + 2), grid_rho.expand(*shape, levels + 2)
+    grid_r = grid_r.expand(*shape, levels + 2)
     lo, hi = grid_r.gather(-1, count)[..., 0], grid_r.gather(-1, count + 1)[..., 0]
-    rho_lo, rho_hi = grid_rho.gather(-1, count)[..., 0], grid_rho.gather(-1, count + 1)[..., 0]
-    edge = r_top < _radius_cap(mx.dtype)
-    target = torch.minimum(t, rho_hi)
-    # interpolate rho, or near an edge sqrt(rho_max - rho), which stays linear at a fold
-    rho_max = grid_rho[..., -1]
-    g_lo, g_hi = detached_root(rho_max - rho_lo), detached_root(rho_max - rho_hi)
-    g_t = detached_root(rho_max - target)
-    rise = torch.where(edge, g_lo - g_t, target - rho_lo)
-    gap = torch.where(edge, g_lo - g_hi, rho_hi - rho_lo)
-    r = lo + (hi - lo) * (rise / torch.where(gap > 0, gap, torch.ones_like(gap))).clamp(0, 1)
-    # Along the direction of m the distortion's radial component is h(r) = rho(r) + tau r^2,
-    # tau = 3 (p1 sin + p2 cos), which increases on the whole disk (h' >= the eigenvalue
-    # bound); at the disk's edge in the worst direction h' = 0: a fold, handled as in KB4.
-    unit_x = mx / torch.where(t > 0, t, torch.ones_like(t))
-    unit_y = my / torch.where(t > 0, t, torch.ones_like(t))
-    tau = 3 * (p1 * unit_y + p2 * unit_x)
-    lo, hi = torch.zeros_like(r), torch.zeros_like(r) + r_top
-    h_max = polyval([0, 1, tau, k1, 0, k2], r_top)
+    # which brackets h's root too unless the tangential term moved it out of the cell
+    h_max = polyval(h, r_top)
     target = torch.minimum(t, h_max)
+    h_lo, h_hi = polyval(h, lo), polyval(h, hi)
+    lo_ok, hi_ok = h_lo <= target, h_hi >= target
+    lo, h_lo = torch.where(lo_ok, lo, 0.0), torch.where(lo_ok, h_lo, 0.0)
+    hi, h_hi = torch.where(hi_ok, hi, r_top), torch.where(hi_ok, h_hi, h_max)
+    # interpolate h in the bracket, or near an edge sqrt(h_max - h), linear at a fold
+    edge = r_top < _radius_cap(mx.dtype)
     T = detached_root(h_max - target)
+    g_lo, g_hi = detached_root(h_max - h_lo), detached_root(h_max - h_hi)
+    rise = torch.where(edge, g_lo - T, target - h_lo)
+    gap = torch.where(edge, g_lo - g_hi, h_hi - h_lo)
+    r = lo + (hi - lo) * (rise / torch.where(gap > 0, gap, 1.0)).clamp(0, 1)
     for _ in range(radial):
         s = r * r
-        f = r * (1 + s * (k1 + s * k2)) + tau * s - target
+        f = polyval(h, r) - target
         lo = torch.where(f < 0, r, lo)
         hi = torch.where(f > 0, r, hi)
         D = detached_root(h_max - target - f)
-        numerator = torch.where(edge, 2 * D, torch.ones_like(D))
+        # Newton on sqrt(h_max - h) near an edge; the plain step where that has no slope
+        fold_step = edge & (D > 0)
         slope = 1 + s * (3 * k1 + 5 * k2 * s) + 2 * tau * r
-        denominator = torch.where(edge, D + T, torch.ones_like(D)) * slope
+        numerator = torch.where(fold_step, 2 * D, 1.0)
+        denominator = torch.where(fold_step, D + T, 1.0) * slope
         ok = denominator > 0
-        candidate = r - f * numerator / torch.where(ok, denominator, torch.ones_like(D))
+        candidate = r - f * numerator / torch.where(ok, denominator, 1.0)
         ok = ok & (candidate >= lo) & (candidate <= hi) & (candidate != r)
         done = f.abs() <= 8 * eps * (target + r * (1 + s * (k1.abs() + s * k2.abs())))
         r = torch.where(done, r, torch.where(ok, candidate, 0.5 * (lo + hi)))
@@ -302,18 +303,22 @@ class RadTan(CameraModel):
         j11, j12, j22 = j11.detach(), j12.detach(), j22.detach()
         ex, ey = fx_ - mx, fy_ - my
         det = j11 * j22 - j12 * j12
-        error = detached_root(ex.detach() ** 2 + ey.detach() ** 2)
-        t = detached_root(mx.detach() ** 2 + my.detach() ** 2)
-        converged = (
-            (det > 0)
-            & (j11 > 0)
-            & (error <= 32 * eps * (t + _size(k, x, y)))
-            & (x * x + y * y < r_top * r_top)
-        )
-        det = torch.where(converged, det, torch.ones_like(det))
+        regular = (det > math.sqrt(tiny(mx.dtype))) & (j11 > 0)
+        det = torch.where(regular, det, 1.0)
         dx = (j22 * ex - j12 * ey) / det
         dy = (j11 * ey - j12 * ex) / det
-        x = x - torch.where(converged, dx, torch.zeros_like(dx))
-        y = y - torch.where(converged, dy, torch.zeros_like(dy))
+        error = detached_root(ex.detach() ** 2 + ey.detach() ** 2)
+        t = detached_root(mx.detach() ** 2 + my.detach() ** 2)
+        s = x * x + y * y
+        converged = (
+            regular
+            & (error <= 32 * eps * (t + _size(k, x, y)))
+            & (s < r_top * r_top)
+            # and the root pins (x, y) down to half the digits: near the disk's edge, where the
+            # Jacobian is close to singular, a rounding error in m can move it far
+            & (dx.detach() ** 2 + dy.detach() ** 2 <= eps * (1 + s))
+        )
+        x = x - torch.where(converged, dx, 0.0)
+        y = y - torch.where(converged, dy, 0.0)
         inverse_norm = torch.rsqrt(x * x + y * y + 1)
         return x * inverse_norm, y * inverse_norm, inverse_norm, converged
