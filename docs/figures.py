@@ -96,7 +96,7 @@ def conversion_table() -> None:
         ("EuRoC EUCM to DS", EUROC_EUCM, DS),
         ("EuRoC DS to Pinhole", EUROC_DS, Pinhole),
     ):
-        camera, report = convert(src, target, allow_fit=True, step=2)
+        camera, report = convert(src, target, allow_fit=True, step=1)
         values = ", ".join(
             f"{n} {v:.6g}" for n, v in zip(camera.param_names, camera.params.tolist(), strict=True)
         )
