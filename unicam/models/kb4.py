@@ -117,15 +117,15 @@ def first_root(coeffs: Sequence[Tensor], lo: Tensor, hi: Tensor) -> tuple[Tensor
 
 
 def detached_root(squared: Tensor) -> Tensor:
-    """``sqrt(max(squared, 0))`` for detached solver internals, as ``x * rsqrt(x)``.
+    """``sqrt(max(squared, 0))`` for detached solver internals, as ``x * rsqrt(x)`` (inf stays).
 
     On CPU ``torch.sqrt`` of more than a few dozen elements goes through MKL's threaded vector
     library, whose thread wake-up dominates on a loaded machine; inside a loop of iterations
     that adds up. ``rsqrt`` stays in ATen's own kernel. The value agrees to an ulp.
     """
-    positive = squared > 0
-    safe = torch.where(positive, squared, torch.ones_like(squared))
-    return torch.where(positive, safe * torch.rsqrt(safe), torch.zeros_like(squared))
+    ordinary = (squared > 0) & (squared < math.inf)
+    safe = torch.where(ordinary, squared, 1.0)
+    return torch.where(ordinary, safe * torch.rsqrt(safe), squared.clamp(min=0))
 
 
 # ------------------------------------------------------------------------------------------------

@@ -113,7 +113,17 @@ def _solve_op(
     """
     k1, k2, p1, p2 = k.unbind(-1)
     eps = epsilon(mx.dtype)
+    # Pixels beyond twice any distorted radius on the disk have no solution in it: solve a
+    # shrunk copy instead (the caller's residual test rejects them), which keeps every
+    # intermediate finite however far out the pixel is.
+    s_top = r_top * r_top
+    bound = (
+        2 * r_top * (1 + s_top * (k1.abs() + s_top * k2.abs())) + 6 * (p1.abs() + p2.abs()) * s_top
+    )
     t = detached_root(mx * mx + my * my)
+    shrink = torch.where(t > bound, bound / torch.where(t > bound, t, 1.0), 1.0)
+    mx, my = mx * shrink, my * shrink
+    t = torch.minimum(t, bound)
     # -- radial. Along the direction of m the distortion's radial component is
     # h(r) = rho(r) + tau r^2 with rho(r) = r (1 + k1 r^2 + k2 r^4), tau = 3 (p1 sin + p2 cos);
     # h increases on the whole disk (h' >= the eigenvalue bound) and turns at its edge in the
@@ -176,8 +186,10 @@ def _solve_op(
         det = torch.where(ok, det, torch.ones_like(det))
         dx = torch.where(ok, (j22 * ex - j12 * ey) / det, torch.zeros_like(det))
         dy = torch.where(ok, (j11 * ey - j12 * ex) / det, torch.zeros_like(det))
-        nx, ny = x - dx, y - dy
-        # a step that leaves the disk goes half-way to its edge instead
+        # no step longer than the disk is wide (which also keeps absurd pixels finite), and a
+        # step that leaves the disk goes half-way instead
+        nx = x - dx.clamp(-2 * r_top, 2 * r_top)
+        ny = y - dy.clamp(-2 * r_top, 2 * r_top)
         outside = nx * nx + ny * ny >= limit
         x = torch.where(outside, 0.5 * (x + nx), nx)
         y = torch.where(outside, 0.5 * (y + ny), ny)
@@ -312,6 +324,7 @@ class RadTan(CameraModel):
         s = x * x + y * y
         converged = (
             regular
+            & (t < math.inf)  # |m| overflowed: no tolerance to test against
             & (error <= 32 * eps * (t + _size(k, x, y)))
             & (s < r_top * r_top)
             # and the root pins (x, y) down to half the digits: near the disk's edge, where the
