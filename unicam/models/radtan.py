@@ -106,10 +106,11 @@ def _solve_op(
 ) -> tuple[Tensor, Tensor]:
     """Solve ``distort(x, y) = (mx, my)`` on ``|(x, y)| <= r_top``, detached.
 
-    First the radial part ``r (1 + k1 r^2 + k2 r^4) = |m|``: a per-camera grid of radii
+    First the radial part along a direction e: m's direction turned back by the angle the
+    tangential terms turn it, ``e . distort(r e) = e . m``. A per-camera grid of radii
     ``r_top 2^-j`` brackets the root within a factor of 2, interpolation starts and safeguarded
-    Newton (at a fold Newton on ``sqrt(rho_max - rho)``, as in KB4) finishes it. Then Newton
-    on the full 2D map from ``r m / |m|``, each step kept inside the disk.
+    Newton (at a fold Newton on ``sqrt(h_max - h)``, as in KB4) finishes it. Then Newton on
+    the full 2D map from ``r e``, each step kept inside the disk.
     """
     k1, k2, p1, p2 = k.unbind(-1)
     eps = epsilon(mx.dtype)
@@ -124,16 +125,15 @@ def _solve_op(
     shrink = torch.where(t > bound, bound / torch.where(t > bound, t, 1.0), 1.0)
     mx, my = mx * shrink, my * shrink
     t = torch.minimum(t, bound)
-    # -- radial. Along the direction of m the distortion's radial component is
-    # h(r) = rho(r) + tau r^2 with rho(r) = r (1 + k1 r^2 + k2 r^4), tau = 3 (p1 sin + p2 cos);
-    # h increases on the whole disk (h' >= the eigenvalue bound) and turns at its edge in the
-    # worst direction: a fold, handled as in KB4.
+    # -- radial. Along a unit direction e the distortion's radial component is
+    # h(r) = e . distort(r e) = rho(r) + tau r^2 with rho(r) = r (1 + k1 r^2 + k2 r^4) and
+    # tau = 3 (p1 e_y + p2 e_x); h increases on the whole disk (h' >= the eigenvalue bound) and
+    # turns at its edge in the worst direction: a fold, handled as in KB4. Its perpendicular
+    # component r^2 (p1 e_x - p2 e_y) turns m away from e, by up to 10 degrees at the edge.
     shape = torch.broadcast_shapes(t.shape, r_top.shape)
     t = t.expand(shape)
     unit_x = mx / torch.where(t > 0, t, 1.0)
     unit_y = my / torch.where(t > 0, t, 1.0)
-    tau = 3 * (p1 * unit_y + p2 * unit_x)
-    h = [0, 1, tau, k1, 0, k2]
     # a per-camera grid of radii r_top 2^-j (ascending) brackets the root of rho(r) = |m|
     levels = 32
     scale = [2.0 ** -(levels - 1 - i) for i in range(levels)]
@@ -143,6 +143,20 @@ def _solve_op(
     grid_r = torch.cat((torch.zeros_like(grid_r[..., :1]), grid_r, grid_r[..., -1:]), -1)
     grid_r = grid_r.expand(*shape, levels + 2)
     lo, hi = grid_r.gather(-1, count)[..., 0], grid_r.gather(-1, count + 1)[..., 0]
+    # turn e back by that angle, estimated at the radius interpolated in rho
+    rho = [0, 1, 0, k1, 0, k2]
+    rho_lo, rho_hi = polyval(rho, lo), polyval(rho, hi)
+    gap = rho_hi - rho_lo
+    r0 = lo + (hi - lo) * ((t - rho_lo) / torch.where(gap > 0, gap, 1.0)).clamp(0, 1)
+    s0 = r0 * r0
+    turn = r0 * (p1 * unit_x - p2 * unit_y) / torch.where(r0 > 0, 1 + s0 * (k1 + s0 * k2), 1.0)
+    turn = torch.where(turn.abs() < 1, turn, 0.0)  # (tan of the angle) only where it is sane
+    cos = torch.rsqrt(1 + turn * turn)
+    sin = turn * cos
+    unit_x, unit_y = cos * unit_x + sin * unit_y, cos * unit_y - sin * unit_x
+    t = t * cos  # m's component along e
+    tau = 3 * (p1 * unit_y + p2 * unit_x)
+    h = [0, 1, tau, k1, 0, k2]
     # which brackets h's root too unless the tangential term moved it out of the cell
     h_max = polyval(h, r_top)
     target = torch.minimum(t, h_max)
@@ -173,9 +187,8 @@ def _solve_op(
         ok = ok & (candidate >= lo) & (candidate <= hi) & (candidate != r)
         done = f.abs() <= 8 * eps * (target + r * (1 + s * (k1.abs() + s * k2.abs())))
         r = torch.where(done, r, torch.where(ok, candidate, 0.5 * (lo + hi)))
-    # -- planar Newton from the radial solution along m
-    direction = r / torch.where(t > 0, t, torch.ones_like(t))
-    x, y = mx * direction, my * direction
+    # -- planar Newton from the radial solution along e
+    x, y = r * unit_x, r * unit_y
     kk = (k1, k2, p1, p2)
     limit = r_top * r_top
     for _ in range(planar):
