@@ -143,16 +143,16 @@ def test_fits_are_batched():
 
 def test_mapping_error_of_a_camera_with_itself_is_zero():
     for camera in (EUROC_DS, EUROC_EUCM, SOURCES["pinhole"]):
-        assert float(mapping_error(camera, camera)) < 1e-9
+        assert float(mapping_error(camera, camera, step=8)) < 1e-9
 
 
 def test_mapping_error_compensates_rotations():
     """Rotating one camera's rays changes nothing: the compensating rotation absorbs it."""
     R = so3_exp(torch.tensor([0.02, -0.03, 0.05], dtype=F64))
-    assert float(mapping_error(EUROC_EUCM, EUROC_EUCM, R=R)) < 1e-7
+    assert float(mapping_error(EUROC_EUCM, EUROC_EUCM, R=R, step=8)) < 1e-7
     fitted, _ = fit(EUROC_DS, UCM, step=8)
-    plain = mapping_error(EUROC_DS, fitted)
-    rotated = mapping_error(EUROC_DS, fitted, R=R)
+    plain = mapping_error(EUROC_DS, fitted, step=8)
+    rotated = mapping_error(EUROC_DS, fitted, R=R, step=8)
     assert float(plain) > 0.05
     torch.testing.assert_close(rotated, plain, rtol=1e-4, atol=1e-6)
 
@@ -171,7 +171,7 @@ def test_mapping_error_is_small_for_a_principal_point_shift():
     """A small shift of the principal point is nearly a rotation: most of it is compensated."""
     a = Pinhole(458.654, 457.296, 367.215, 248.375, size=SIZE, dtype=F64)
     b = Pinhole(458.654, 457.296, 372.215, 248.375, size=SIZE, dtype=F64)
-    error = float(mapping_error(a, b))
+    error = float(mapping_error(a, b, step=4))
     assert 0 < error < 0.25 * 5.0  # the raw shift is 5 px everywhere
 
 
