@@ -8,7 +8,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from unicam import DS, EUCM, UCM, Pinhole
+from unicam import DS, EUCM, UCM, Pinhole, RadTan
 from unicam.convert import mapping_error
 from unicam.learn import CameraSet, LearnableCamera
 from unicam.synthetic import reference_camera, render_sequence
@@ -142,6 +142,21 @@ def test_camera_set_batches_sequences_and_flips():
     assert cams["MH_01"].raw.grad[2] > 0
     parameters = list(cams.parameters())
     assert len(parameters) == 2
+
+
+def test_camera_set_flips_parameters_odd_in_x():
+    # RadTan's p2 multiplies x: the mirrored image's camera has -p2, not only a new cx.
+    camera = RadTan(300.0, 310.0, 190.0, 130.0, -0.28, 0.07, 2e-4, 1.7e-5, size=SIZE)
+    cams = CameraSet({"cam0": LearnableCamera.from_camera(camera)})
+    batch = cams.batch(["cam0", "cam0"], flip=torch.tensor([False, True]))
+    assert batch[1].allclose(camera.flip().to(torch.float32), rtol=1e-5, atol=1e-9)
+    assert batch[1].params[7] == -batch[0].params[7] and batch[1].params[6] == batch[0].params[6]
+    # The flipped camera maps the mirrored scene to the mirrored image.
+    points = torch.tensor([[0.3, -0.2, 1.0], [-0.5, 0.4, 1.0]])
+    pixels, _ = batch[0].project(points)
+    mirrored, _ = batch[1].project(points * torch.tensor([-1.0, 1.0, 1.0]))
+    assert torch.allclose(mirrored[:, 0], SIZE[0] - 1 - pixels[:, 0], atol=1e-4)
+    assert torch.allclose(mirrored[:, 1], pixels[:, 1], atol=1e-4)
 
 
 # ---------------------------------------------------------------------------------------------

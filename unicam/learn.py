@@ -249,8 +249,9 @@ class CameraSet(nn.Module):
         """The batched camera ``(B,)`` of a batch whose sample ``i`` comes from ``names[i]``.
 
         ``flip`` ``(B,)`` bool marks samples whose images were mirrored horizontally: their
-        principal point becomes ``W - 1 - cx`` (every unicam model is symmetric in x), so the
-        intrinsics stay consistent with the flipped image and gradients flow back correctly.
+        principal point becomes ``W - 1 - cx`` and the parameters odd in x change sign
+        (``CameraModel.flip``), so the intrinsics stay consistent with the flipped image and
+        gradients flow back correctly.
         All cameras must be of one model and size.
         """
         if not names:
@@ -270,8 +271,8 @@ class CameraSet(nn.Module):
                 raise ValueError(
                     f"flip must have shape ({params.shape[0]},), got {tuple(flip.shape)}"
                 )
-            column = torch.zeros(params.shape[-1], dtype=torch.bool, device=params.device)
-            column[2] = True
-            flipped = (first.size[0] - 1) - params
-            params = torch.where(flip & column, flipped, params)
+            # The model's own flip rule (cx' = W - 1 - cx, odd parameters negated), so a
+            # model with an x-odd parameter (RadTan's p2) flips correctly too.
+            flipped = first.model.from_params(params, first.size, check=False).flip().params
+            params = torch.where(flip, flipped, params)
         return first.model.from_params(params, first.size, check=False)
