@@ -56,7 +56,12 @@ class Bound:
         return f"{left}{self.low:g}, {self.high:g}{right}"
 
     def outside(self, values: Tensor) -> Tensor:
-        """Boolean mask of the entries of ``values`` that violate the bound (or are not finite)."""
+        """Boolean mask of the entries of ``values`` that violate the bound (or are not finite).
+
+        Example:
+            >>> Bound(0.0, 1.0).outside(torch.tensor([0.0, 0.5, 1.5, float("nan")]))
+            tensor([False, False,  True,  True])
+        """
         bad = ~torch.isfinite(values)
         bad |= values <= self.low if self.low_open else values < self.low
         bad |= values >= self.high if self.high_open else values > self.high
@@ -138,6 +143,20 @@ class CameraModel:
     Values at invalid entries are finite but meaningless; mask them. Gradients are finite
     for every finite input, so ``(pixels * valid[..., None]).sum().backward()`` leaves zero
     gradient on invalid entries.
+
+    Example:
+        A batch of two cameras projects one shared point set, and a point set per camera:
+
+        >>> from unicam import UCM
+        >>> cams = UCM(torch.tensor([300.0, 310.0]), 300.0, 320.0, 240.0, alpha=0.6)
+        >>> cams.batch_shape, cams.params.shape
+        (torch.Size([2]), torch.Size([2, 5]))
+        >>> pixels, valid = cams.project(torch.randn(100, 3))  # shared by both cameras
+        >>> pixels.shape, valid.shape
+        (torch.Size([2, 100, 2]), torch.Size([2, 100]))
+        >>> pixels, valid = cams.project(torch.randn(2, 100, 3))  # one set per camera
+        >>> pixels.shape
+        torch.Size([2, 100, 2])
     """
 
     name: ClassVar[str] = ""
@@ -344,7 +363,15 @@ class CameraModel:
 
     @property
     def K(self) -> Tensor:
-        """The ``(*B, 3, 3)`` matrix of the linear part ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``."""
+        """The ``(*B, 3, 3)`` matrix of the linear part ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 510., 320., 240.).K
+            tensor([[500.,   0., 320.],
+                    [  0., 510., 240.],
+                    [  0.,   0.,   1.]])
+        """
         fx, fy, cx, cy = self._params[..., :4].unbind(-1)
         zero, one = torch.zeros_like(fx), torch.ones_like(fx)
         rows = (fx, zero, cx), (zero, fy, cy), (zero, zero, one)
@@ -388,11 +415,24 @@ class CameraModel:
         return self._like(params)
 
     def detach(self) -> CameraModel:
-        """A copy whose parameters are detached from the autograd graph."""
+        """A copy whose parameters are detached from the autograd graph.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> params = torch.tensor([500.0, 500.0, 320.0, 240.0], requires_grad=True)
+            >>> Pinhole.from_params(params).detach().params.requires_grad
+            False
+        """
         return self._like(self._params.detach())
 
     def with_size(self, size: Sequence[int] | None) -> CameraModel:
-        """The same camera carrying another image size ``(width, height)`` (or none)."""
+        """The same camera carrying another image size ``(width, height)`` (or none).
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> Pinhole(500., 500., 319.5, 239.5).with_size((640, 480))
+            Pinhole(fx=500, fy=500, cx=319.5, cy=239.5, size=(640, 480))
+        """
         return self._like(self._params, size)
 
     def allclose(self, other: CameraModel, rtol: float = 1e-5, atol: float = 1e-8) -> bool:
