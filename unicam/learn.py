@@ -68,6 +68,20 @@ class LearnableCamera(nn.Module):
 
     Build one with ``from_size`` (the image size alone) or ``from_camera`` (a prior).
     The raw parameters start at zero; ``raw`` is the only ``nn.Parameter``.
+
+    Example:
+        One Adam step (``lr=1e-3``) moves ``fx`` by 0.1 px (``scale / 1000``), and no step
+        can leave the model's bounds:
+
+        >>> from unicam import DS
+        >>> learnable = LearnableCamera(DS, (384, 256), [181.4, 188.9, 186.4, 132.6, -0.23, 0.571])
+        >>> optimiser = torch.optim.Adam(learnable.parameters(), lr=1e-3)
+        >>> pixels, valid = learnable().project(torch.tensor([[0.3, -0.2, 1.0]]))
+        >>> (pixels - torch.tensor([[240.0, 100.0]])).square().sum().backward()
+        >>> optimiser.step()
+        >>> camera = learnable.camera()  # detached, float64, bounds checked
+        >>> camera.size, round(camera.fx.item(), 1)
+        ((384, 256), 181.3)
     """
 
     def __init__(
@@ -137,7 +151,13 @@ class LearnableCamera(nn.Module):
     def from_size(cls, model: type[CameraModel], size: Sequence[int], **options) -> LearnableCamera:
         """Start from the image size alone: ``fx = fy = (W + H) / 2``, the principal point at
         the image centre, the other parameters at ``model.default_extra()`` (alpha 0.5,
-        beta 1, xi 0)."""
+        beta 1, xi 0).
+
+        Example:
+            >>> from unicam import EUCM
+            >>> LearnableCamera.from_size(EUCM, (384, 256)).camera()
+            EUCM(fx=320, fy=320, cx=191.5, cy=127.5, alpha=0.5, beta=1, size=(384, 256), dtype=torch.float64)
+        """
         width, height = _as_size(size)
         focal = (width + height) / 2
         init = [focal, focal, (width - 1) / 2, (height - 1) / 2, *model.default_extra()]
@@ -148,7 +168,14 @@ class LearnableCamera(nn.Module):
         cls, camera: CameraModel, size: Sequence[int] | None = None, **options
     ) -> LearnableCamera:
         """Start from a prior camera (single), resized to ``size`` when that differs from its
-        own. Values on a closed bound (alpha = 0) start just inside it."""
+        own. Values on a closed bound (alpha = 0) start just inside it.
+
+        Example:
+            >>> from unicam import UCM
+            >>> prior = UCM(460.9, 459.5, 365.2, 248.6, alpha=0.65, size=(752, 480))
+            >>> LearnableCamera.from_camera(prior, (376, 240)).camera().fx.item()
+            230.45
+        """
         if camera.batch_shape != ():
             raise ValueError(f"from_camera takes a single camera, got {tuple(camera.batch_shape)}")
         size = _as_size(size) or camera.size
@@ -163,6 +190,7 @@ class LearnableCamera(nn.Module):
 
     @property
     def param_names(self) -> tuple[str, ...]:
+        """The model's parameter names, the order of ``values()``."""
         return self.model.param_names
 
     def values(self) -> Tensor:
@@ -202,6 +230,14 @@ class LearnableCamera(nn.Module):
 
     @property
     def frozen(self) -> bool:
+        """Whether ``freeze`` stopped the learning (``raw`` takes no gradient).
+
+        Example:
+            >>> from unicam import UCM
+            >>> learnable = LearnableCamera.from_size(UCM, (384, 256)).freeze()
+            >>> learnable.frozen, learnable.unfreeze().frozen
+            (True, False)
+        """
         return not self.raw.requires_grad
 
     def extra_repr(self) -> str:
@@ -240,9 +276,11 @@ class CameraSet(nn.Module):
         return iter(self.cameras)
 
     def keys(self) -> Iterable[str]:
+        """The names, in insertion order."""
         return self.cameras.keys()
 
     def items(self):
+        """``(name, LearnableCamera)`` pairs, in insertion order."""
         return self.cameras.items()
 
     def batch(self, names: Sequence[str], flip: Tensor | None = None) -> CameraModel:

@@ -40,7 +40,13 @@ OUTSIDE = -2.0
 
 
 def pixel_grid(height: int, width: int, dtype=None, device=None) -> Tensor:
-    """Pixel centres ``(H, W, 2)`` as ``(u, v)``; the top-left pixel's centre is (0, 0)."""
+    """Pixel centres ``(H, W, 2)`` as ``(u, v)``; the top-left pixel's centre is (0, 0).
+
+    Example:
+        >>> grid = pixel_grid(2, 3)
+        >>> grid.shape, grid[1, 2]
+        (torch.Size([2, 3, 2]), tensor([2., 1.]))
+    """
     dtype = dtype or torch.get_default_dtype()
     v, u = torch.meshgrid(
         torch.arange(height, dtype=dtype, device=device),
@@ -86,6 +92,17 @@ def warp_grid(
     Returns:
         ``(grid (B, H, W, 2), valid (B, 1, H, W) bool)``. ``grid`` is normalised for
         ``grid_sample(..., align_corners=False)``; invalid pixels point outside the image.
+
+    Example:
+        With the identity pose every pixel samples itself: ``x_norm = (2 u + 1) / W - 1``.
+
+        >>> from unicam import DS
+        >>> cam = DS(60.0, 60.0, 47.5, 31.5, xi=-0.2, alpha=0.57, size=(96, 64))
+        >>> grid, valid = warp_grid(torch.full((1, 1, 64, 96), 2.0), torch.eye(4), cam, cam)
+        >>> grid.shape, valid.shape, valid.all().item()
+        (torch.Size([1, 64, 96, 2]), torch.Size([1, 1, 64, 96]), True)
+        >>> torch.allclose(grid[0, 0, 0], torch.tensor([1 / 96 - 1, 1 / 64 - 1]), atol=1e-5)
+        True
     """
     if not isinstance(depth, Tensor) or depth.ndim != 4 or depth.shape[1] != 1:
         shape = tuple(depth.shape) if isinstance(depth, Tensor) else type(depth).__name__
@@ -151,6 +168,20 @@ def synthesize(
     ``(images (B, C, H, W), valid (B, 1, H, W) bool)``; invalid pixels hold what
     ``grid_sample`` reads there (the border pixels by default: unlike zeros, a border never
     darkens the valid pixels within half a pixel of the edge) and must be masked out of a loss.
+
+    Example:
+        A batch of two target frames, each warped from its own source frame 10 cm to the
+        left, with a photometric loss over the valid pixels only:
+
+        >>> from unicam import EUCM
+        >>> cam = EUCM(60.0, 60.0, 47.5, 31.5, alpha=0.6, beta=1.1, size=(96, 64))
+        >>> T_src_tgt = torch.eye(4).repeat(2, 1, 1)
+        >>> T_src_tgt[:, 0, 3] = 0.1
+        >>> source, target = torch.rand(2, 3, 64, 96), torch.rand(2, 3, 64, 96)
+        >>> warped, valid = synthesize(source, torch.full((2, 1, 64, 96), 5.0), T_src_tgt, cam, cam)
+        >>> warped.shape, valid.shape
+        (torch.Size([2, 3, 64, 96]), torch.Size([2, 1, 64, 96]))
+        >>> loss = ((warped - target).abs() * valid).sum() / valid.sum().clamp(min=1)
     """
     if source_images.ndim != 4:
         raise ValueError(
