@@ -91,6 +91,11 @@ class Room:
     ``boxes_low``/``boxes_high`` ``(M, 3)`` corners, ``offsets`` ``(M + 1, 3)`` texture shifts
     per surface (room first), ``waves`` ``(K, 3)`` wave vectors (radians per metre), ``phases``
     and ``amplitudes`` ``(K,)``, ``light`` ``(3,)`` a unit direction for shading.
+
+    Example:
+        >>> room = Room.generate(seed=3)
+        >>> room.boxes_low.shape, room.waves.shape, room.half.tolist()
+        (torch.Size([5, 3]), torch.Size([30, 3]), [4.0, 2.5, 4.0])
     """
 
     half: Tensor
@@ -321,6 +326,13 @@ def render(
         float32. A pixel is valid where the camera unprojects every one of its samples;
         invalid pixels hold 0 in image and depth. Depth is the distance along the ray through
         the pixel centre.
+
+    Example:
+        >>> from unicam import UCM
+        >>> cam = UCM(30.0, 30.0, 23.5, 15.5, alpha=0.6, size=(48, 32))
+        >>> images, depth, valid = render(cam, trajectory(2), supersample=2)
+        >>> images.shape, bool(depth[valid].min() > 0)
+        (torch.Size([2, 1, 32, 48]), True)
     """
     if camera.batch_shape != ():
         raise ValueError(f"render takes a single camera, got batch {tuple(camera.batch_shape)}")
@@ -383,6 +395,13 @@ class SyntheticSequence:
         poses: ``(N, 4, 4)`` float64 ``T_world_cam``.
         timestamps: ``N`` integer timestamps in nanoseconds (20 Hz, as EuRoC).
         seed: the seed it was made from.
+
+    Example:
+        >>> from unicam import DS
+        >>> cam = DS(60.0, 60.0, 47.5, 31.5, xi=-0.2, alpha=0.57, size=(96, 64))
+        >>> seq = render_sequence(cam, frames=3, supersample=1)
+        >>> seq.relative_pose(0, 1).shape, seq.timestamps[1] - seq.timestamps[0]
+        (torch.Size([4, 4]), 50000000)
     """
 
     camera: CameraModel
@@ -423,6 +442,12 @@ def render_sequence(
         rotation: about the largest rotation between consecutive frames, radians.
         translation: about the largest translation between consecutive frames, metres.
         room: the scene, instead of ``Room.generate(seed)``.
+
+    Example:
+        >>> from unicam.synthetic import reference_camera
+        >>> seq = render_sequence(reference_camera("eucm"), frames=2, size=(94, 60), supersample=1)
+        >>> seq.camera.size, seq.images.shape, seq.poses.dtype
+        ((94, 60), torch.Size([2, 1, 60, 94]), torch.float64)
     """
     size = _as_size(size)
     if size is not None and camera.size is not None and size != camera.size:
@@ -447,6 +472,14 @@ def write_png(path: str | os.PathLike, image: Tensor) -> None:
     """Write a grey image ``(H, W)`` (float in [0, 1], or uint8) as an 8-bit PNG.
 
     A minimal writer on ``zlib`` so that writing sequences needs no imaging library.
+
+    Example:
+        >>> import os, tempfile
+        >>> with tempfile.TemporaryDirectory() as folder:
+        ...     write_png(os.path.join(folder, "ramp.png"), torch.linspace(0, 1, 64).expand(8, 64))
+        ...     with open(os.path.join(folder, "ramp.png"), "rb") as file:
+        ...         file.read(8)
+        b'\\x89PNG\\r\\n\\x1a\\n'
     """
     if image.ndim == 3 and image.shape[0] == 1:
         image = image[0]
@@ -477,6 +510,17 @@ def write_euroc(sequence: SyntheticSequence, root: str | os.PathLike, camera: st
     ground truth next to them: ``root/mav0/<camera>/calibration.json`` (the camera, unicam
     JSON) and ``root/mav0/<camera>/T_world_cam.csv`` (timestamp and the 12 values of the
     top 3 x 4 of each pose, row by row).
+
+    Example:
+        >>> import os, tempfile
+        >>> from unicam import io
+        >>> seq = render_sequence(reference_camera("ds", (47, 30)), frames=2, supersample=1)
+        >>> with tempfile.TemporaryDirectory() as folder:
+        ...     root = write_euroc(seq, folder)
+        ...     print(sorted(os.listdir(os.path.join(root, "mav0", "cam0"))))
+        ...     print(io.load(os.path.join(root, "mav0", "cam0", "calibration.json")).size)
+        ['T_world_cam.csv', 'calibration.json', 'data', 'data.csv']
+        (47, 30)
     """
     from . import io
 
