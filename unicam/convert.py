@@ -185,6 +185,15 @@ class FitReport:
         points: number of pixels fitted.
         iterations: Levenberg-Marquardt iterations run (0 for an exact embedding).
         exact: whether the result is an exact embedding (no fit).
+
+    Example:
+        >>> from unicam import EUCM, UCM
+        >>> eucm = EUCM(460.76, 459.41, 365.89, 249.33, alpha=0.59, beta=1.13, size=(752, 480))
+        >>> ucm, report = convert(eucm, UCM, allow_fit=True, step=16)
+        >>> report.exact, report.rms.shape, bool(report.mapping_error < 0.2)
+        (False, torch.Size([]), True)
+        >>> print(convert(ucm, EUCM)[1])
+        exact embedding: the same pixel for every ray (0 px error, full coverage)
     """
 
     rms: Tensor

@@ -46,6 +46,8 @@ __all__ = ["FORMATS", "CalibrationError", "Metadata", "load", "save"]
 
 #: The formats ``save`` writes. ``load`` reads these and EuRoC's ``sensor.yaml`` too.
 FORMATS = ("unicam", "basalt", "kalibr")
+"""The formats ``save`` writes: ``("unicam", "basalt", "kalibr")``; ``load`` reads these and
+EuRoC's ``sensor.yaml`` too."""
 
 _READ_ONLY = ("euroc",)
 _UNICAM_VERSION = 1
