@@ -117,23 +117,49 @@ def source_pixels(
     return pixels, valid
 
 
-def _float32_maps(*args) -> tuple[Tensor, Tensor, Tensor]:
-    """``source_pixels`` split into the two contiguous float32 maps cv2.remap takes."""
-    pixels, valid = source_pixels(*args)
-    pixels = pixels.to(torch.float32)
-    return pixels[..., 0].contiguous(), pixels[..., 1].contiguous(), valid
+def _plane_maps(
+    src: CameraModel, dst: CameraModel, size: tuple[int, int], R: Tensor | None
+) -> tuple[Tensor, Tensor, Tensor]:
+    """``source_pixels`` for single cameras, written plane by plane for ``cv2.remap``.
+
+    The same arithmetic as ``source_pixels``, but u, v, the ray's x, y, z and the maps stay
+    separate contiguous (H, W) planes instead of interleaved (H, W, 2|3) tensors: eagerly that
+    saves the stack and unbind copies, and under torch.compile the whole map becomes one
+    vectorised loop that reads nothing and writes the two float32 maps and the mask.
+    """
+    width, height = size
+    dtype, device = dst.dtype, dst.device
+    fx, fy, cx, cy, *extra = dst.params.unbind(-1)
+    u = torch.arange(width, dtype=dtype, device=device).expand(height, width)
+    v = torch.arange(height, dtype=dtype, device=device)[:, None].expand(height, width)
+    x, y, z, valid = type(dst)._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
+    if R is not None:
+        # A destination ray r is the source ray R^T r.
+        x, y, z = (R[0, i] * x + R[1, i] * y + R[2, i] * z for i in range(3))
+    fx, fy, cx, cy, *extra = src.params.unbind(-1)
+    mx, my, src_valid = type(src)._project(tuple(extra), x, y, z)
+    map_x, map_y = fx * mx + cx, fy * my + cy
+    valid = valid & src_valid
+    if src.size is not None:
+        src_width, src_height = src.size
+        valid = valid & (map_x >= -0.5) & (map_x <= src_width - 0.5)
+        valid = valid & (map_y >= -0.5) & (map_y <= src_height - 0.5)
+    invalid = torch.full_like(map_x, INVALID)
+    map_x = torch.where(valid, map_x, invalid).to(torch.float32)
+    map_y = torch.where(valid, map_y, invalid).to(torch.float32)
+    return map_x, map_y, valid.expand(height, width)
 
 
 _compiled_maps = None
 
 
-def _fused_float32_maps(*args) -> tuple[Tensor, Tensor, Tensor]:
-    """``_float32_maps`` through ``torch.compile``: one fused loop that writes the float32 maps
-    instead of ~60 passes over the image. The first call per (models, size) compiles for a few
-    seconds; later calls reuse it, for any parameter values."""
+def _fused_plane_maps(*args) -> tuple[Tensor, Tensor, Tensor]:
+    """``_plane_maps`` through ``torch.compile``: one fused, vectorised loop over the image.
+    The first call per (models, size) compiles for a few seconds; later calls reuse it, for
+    any parameter values."""
     global _compiled_maps
     if _compiled_maps is None:
-        _compiled_maps = torch.compile(_float32_maps, dynamic=False)
+        _compiled_maps = torch.compile(_plane_maps, dynamic=False)
     return _compiled_maps(*args)
 
 
@@ -181,11 +207,13 @@ def remap_maps(
             )
     # The fused kernel computes in float32: its ~1e-4 px error is far below the 1/32 px grid
     # cv2.remap interpolates on; the eager path computes in float64.
-    build, dtype = (
-        (_fused_float32_maps, torch.float32) if compile else (_float32_maps, torch.float64)
-    )
+    build, dtype = (_fused_plane_maps, torch.float32) if compile else (_plane_maps, torch.float64)
+    size = dst._image_size(size, "remap_maps")
+    rotation = _rotation(R, dtype, dst.device)
+    if rotation is not None and rotation.shape != (3, 3):
+        raise ValueError(f"remap_maps takes one rotation (3, 3), got {tuple(rotation.shape)}")
     with torch.no_grad():
-        map_x, map_y, valid = build(src.to(dtype), dst.to(dtype), size, R)
+        map_x, map_y, valid = build(src.to(dtype), dst.to(dtype), size, rotation)
     return map_x.cpu().numpy(), map_y.cpu().numpy(), valid.cpu().numpy()
 
 
