@@ -6,17 +6,39 @@ theme:
   name: material
   features:
     - content.code.copy
+    - navigation.sections
+    - navigation.indexes
+    - navigation.top
+    - toc.follow
 
 # Included by pages (snippets) or run by hand, not pages themselves.
 exclude_docs: |
   generated/
   figures.py
+  check_snippets.py
 
 nav:
   - Home: index.md
-  - Rectification and conversion: rectification.md
+  - Getting started: getting-started.md
+  - Conventions: conventions.md
+  - Camera models:
+      - models/index.md
+      - Pinhole: models/pinhole.md
+      - UCM: models/ucm.md
+      - EUCM: models/eucm.md
+      - Double Sphere: models/ds.md
+      - Kannala-Brandt (KB4): models/kb4.md
+      - Radial-tangential (RadTan): models/radtan.md
+      - Panoramic projections: models/panoramic.md
+  - Tutorials:
+      - Rectifying a fisheye image for OpenCV: tutorials/rectification.md
+      - Converting a calibration: tutorials/converting.md
+      - Inside your own depth network: tutorials/depth-network.md
+      - Learning intrinsics from a video: tutorials/selfcalib.md
   - Calibration files: calibration-files.md
   - Command line: command-line.md
+  - Comparison with other tools: comparison.md
+  # The benchmarks page (docs/benchmarks.md) adds its own line here: - Benchmarks: benchmarks.md
   - API reference: api.md
 
 markdown_extensions:
