@@ -24,6 +24,8 @@ __all__ = ["INVALID", "pinhole_for", "remap_grid", "remap_maps", "source_pixels"
 #: The map value of destination pixels that see nothing: far enough outside any image that
 #: every interpolation kernel of cv2.remap reads only the border.
 INVALID = -1.0e4
+"""The map value (-1e4) of destination pixels that see nothing: far outside any image, so
+``cv2.remap`` with ``BORDER_CONSTANT`` fills them with the border value."""
 
 
 def _rotation(
