@@ -6,12 +6,15 @@
 The blocks of one page run in order in one namespace, as a reader would paste them, in a
 temporary folder that holds what the pages name: ``tests/`` and ``examples/`` of this checkout,
 the Basalt calibrations (``euroc_ds_calib.json``, ...), EuRoC's ``mav0/cam0/sensor.yaml`` and
-the dscamera photograph (``sample.jpg``, ``calibration.json``). A block right after a line
+the dscamera photograph (``sample.jpg``, ``calibration.json``), a 752 x 480 ``frame.png`` and
+the ``maps.npz`` of ``unicam rectify euroc_ds_calib.json -o maps.npz``. A block right after a line
 ``<!-- not run: REASON -->`` is skipped. Exits 1 if any block fails.
 """
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import re
 import shutil
@@ -20,6 +23,10 @@ import tempfile
 import time
 import traceback
 from pathlib import Path
+
+import cv2
+
+from unicam import cli
 
 ROOT = Path(__file__).resolve().parent.parent
 DOCS = ROOT / "docs"
@@ -54,6 +61,15 @@ def prepare(folder: Path) -> None:
         shutil.copy(ROOT / "tests" / "data" / "dscamera" / name, folder / name)
     (folder / "mav0" / "cam0").mkdir(parents=True)
     (folder / "mav0" / "cam0" / "sensor.yaml").write_text(SENSOR_YAML)
+    photo = cv2.imread(str(folder / "sample.jpg"))
+    cv2.imwrite(str(folder / "frame.png"), cv2.resize(photo, (752, 480)))
+    here = os.getcwd()
+    os.chdir(folder)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            cli.main(["rectify", "euroc_ds_calib.json", "-o", "maps.npz"])
+    finally:
+        os.chdir(here)
 
 
 def pages(arguments: list[str]) -> list[Path]:
