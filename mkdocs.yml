@@ -11,6 +11,9 @@ theme:
     - navigation.top
     - toc.follow
 
+extra_css:
+  - stylesheets/extra.css
+
 # Included by pages (snippets) or run by hand, not pages themselves.
 exclude_docs: |
   generated/
