@@ -4,8 +4,8 @@
     python docs/figures.py --only curves --only frames      (some steps; --list names them)
 
 Writes docs/images/*.png, *.jpg and docs/generated/*.md; the pages include them. Every step
-takes seconds on two cores except ``conversions``, which fits over every pixel (about a
-minute).
+takes seconds on two cores except ``conversions``, which fits over every pixel (one to
+four minutes, depending on the load). The output is the same bit for bit on every run.
 """
 
 from __future__ import annotations
