@@ -9,7 +9,7 @@ auto-masking, edge-aware smoothness, and the intrinsics of each sequence learned
 intrinsics, every sequence has its own camera, the warp's validity masks keep the loss finite
 as alpha approaches 1, and pixels are normalised one way only (``unicam.warp``).
 
-    python examples/selfcalib_euroc.py --model ds --out runs/ds              # synthetic room
+    python examples/selfcalib_euroc.py --preset cpu --model ds --out runs/ds  # synthetic, CPU
     python examples/selfcalib_euroc.py --model eucm --data MH_01_easy --data V1_01_easy \\
         --size 384x256 --epochs 50 --device cuda --out runs/euroc
     python examples/selfcalib_euroc.py --model ucm --data seq --reference seq/mav0/cam0/calibration.json
@@ -112,8 +112,17 @@ def load_sequence(path: str, size: tuple[int, int], max_frames: int | None) -> S
     return Sequence(os.path.basename(os.path.normpath(path)), frames, original)
 
 
-def synthetic_sequence(truth: CameraModel, size, frames: int, seed: int) -> Sequence:
-    sequence = render_sequence(truth.to(torch.float32), frames=frames, seed=seed, size=size)
+def synthetic_sequence(
+    truth: CameraModel, size, frames: int, seed: int, rotation: float, translation: float
+) -> Sequence:
+    sequence = render_sequence(
+        truth.to(torch.float32),
+        frames=frames,
+        seed=seed,
+        size=size,
+        rotation=rotation,
+        translation=translation,
+    )
     images = sequence.images.expand(-1, 3, -1, -1).contiguous()
     return Sequence("synthetic", images, sequence.camera.size, truth.resize(size))
 
@@ -122,9 +131,18 @@ def synthetic_sequence(truth: CameraModel, size, frames: int, seed: int) -> Sequ
 # networks (plain torch)
 
 
-def conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
+def conv(cin: int, cout: int, stride: int = 1, norm: bool = False) -> nn.Sequential:
+    """3 x 3 convolution, reflection padded, ELU; batch-normalised in the encoders, which train
+    from scratch here (monodepth2's start from a pretrained, batch-normalised ResNet)."""
+    if not norm:
+        return nn.Sequential(
+            nn.ReflectionPad2d(1), nn.Conv2d(cin, cout, 3, stride), nn.ELU(inplace=True)
+        )
     return nn.Sequential(
-        nn.ReflectionPad2d(1), nn.Conv2d(cin, cout, 3, stride), nn.ELU(inplace=True)
+        nn.ReflectionPad2d(1),
+        nn.Conv2d(cin, cout, 3, stride, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ELU(inplace=True),
     )
 
 
@@ -137,7 +155,7 @@ class DepthNet(nn.Module):
         self.encoder = nn.ModuleList()
         cin = 3
         for c in channels:
-            self.encoder.append(nn.Sequential(conv(cin, c, 2), conv(c, c)))
+            self.encoder.append(nn.Sequential(conv(cin, c, 2, norm=True), conv(c, c, norm=True)))
             cin = c
         self.up = nn.ModuleList()
         self.fuse = nn.ModuleList()
@@ -181,7 +199,11 @@ class PoseNet(nn.Module):
         channels = [width // 2, width, 2 * width, 4 * width, 8 * width]
         layers, cin = [], 6
         for c in channels:
-            layers += [nn.Conv2d(cin, c, 3, 2, 1), nn.ReLU(inplace=True)]
+            layers += [
+                nn.Conv2d(cin, c, 3, 2, 1, bias=False),
+                nn.BatchNorm2d(c),
+                nn.ReLU(inplace=True),
+            ]
             cin = c
         self.features = nn.Sequential(*layers)
         self.head = nn.Conv2d(cin, 6, 1)
@@ -265,8 +287,35 @@ def parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
+# ``--preset cpu``: the synthetic run sized for 2 CPU cores and about 10 minutes (the README's
+# main job and benchmarks/selfcalib_synthetic.py). Flags given explicitly still win.
+PRESETS = {
+    "paper": {},
+    "cpu": {
+        "size": (128, 96),
+        "frames": 100,
+        "epochs": 12,
+        "steps_per_epoch": 100,
+        "batch_size": 4,
+        "width": 16,
+        "lr": 5e-4,
+        "lr_intrinsics": 3e-3,
+        "lr_step": 4,
+        "rotation": 0.06,
+        "translation": 0.05,
+    },
+}
+
+
 def arguments(argv=None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default="paper",
+        help="defaults for every other flag: the paper's (384x256, batch 16, 50 epochs) or "
+        "'cpu' (a small synthetic run for 2 CPU cores, about 10 minutes)",
+    )
     p.add_argument("--model", choices=["pinhole", "ucm", "eucm", "ds"], default="ds")
     p.add_argument("--data", action="append", default=[], help="sequence folder (repeatable)")
     p.add_argument("--size", type=parse_size, default=(384, 256), help="training WxH")
@@ -281,14 +330,27 @@ def arguments(argv=None) -> argparse.Namespace:
     p.add_argument("--lr", type=float, default=2e-4, help="networks' learning rate")
     p.add_argument("--lr-intrinsics", type=float, default=1e-3)
     p.add_argument("--lr-step", type=int, default=30, help="StepLR step, epochs (gamma 0.5)")
-    p.add_argument("--warmup-epochs", type=int, default=1, help="frozen intrinsics with --init")
+    p.add_argument(
+        "--warmup-epochs",
+        type=int,
+        default=None,
+        help="epochs with frozen intrinsics (default 1 with --init, else 0)",
+    )
     p.add_argument("--steps-per-epoch", type=int, default=0, help="0: one pass over the data")
     p.add_argument("--width", type=int, default=32, help="network width")
     p.add_argument("--frames", type=int, default=200, help="frames of the synthetic sequence")
+    p.add_argument(
+        "--rotation", type=float, default=0.035, help="synthetic: rotation per frame, radians"
+    )
+    p.add_argument(
+        "--translation", type=float, default=0.03, help="synthetic: translation per frame, m"
+    )
     p.add_argument("--max-frames", type=int, default=None, help="read at most this many")
     p.add_argument("--init-alpha", type=float, default=None, help="override the initial alpha")
     p.add_argument("--no-flip", action="store_true")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    preset, _ = p.parse_known_args(argv)
+    p.set_defaults(**PRESETS[preset.preset])
     return p.parse_args(argv)
 
 
@@ -300,7 +362,11 @@ def build_sequences(args) -> list[Sequence]:
         truth = reference if reference is not None else reference_camera(args.model, args.size)
         if truth.size is None:
             raise SystemExit("--reference: the calibration has no image size")
-        return [synthetic_sequence(truth, args.size, args.frames, args.seed)]
+        return [
+            synthetic_sequence(
+                truth, args.size, args.frames, args.seed, args.rotation, args.translation
+            )
+        ]
     sequences = [load_sequence(path, args.size, args.max_frames) for path in args.data]
     names = [s.name for s in sequences]
     if len(set(names)) != len(names):
@@ -320,16 +386,21 @@ def build_cameras(args, sequences) -> CameraSet:
         prior = prior[0] if isinstance(prior, list) else prior
         if type(prior) is not model:
             raise SystemExit(f"--init holds a {prior.name} camera but --model is {args.model}")
+    # One raw unit moves a focal length by 100 px at 384 x 256 (the paper's setting) and
+    # proportionally less on smaller images, so --lr-intrinsics means the same at any size.
+    scale = 100.0 * sum(args.size) / 640
     cameras = {}
     for sequence in sequences:
         if prior is not None:
-            camera = LearnableCamera.from_camera(prior.resize(sequence.size), args.size)
+            camera = LearnableCamera.from_camera(
+                prior.resize(sequence.size), args.size, scale=scale
+            )
         else:
-            camera = LearnableCamera.from_size(model, args.size)
+            camera = LearnableCamera.from_size(model, args.size, scale=scale)
         if args.init_alpha is not None and "alpha" in model.param_names:
             values = camera.camera().params.clone()
             values[model.param_names.index("alpha")] = args.init_alpha
-            camera = LearnableCamera(model, args.size, values)
+            camera = LearnableCamera(model, args.size, values, scale=scale)
         cameras[sequence.name] = camera
     return CameraSet(cameras)
 
@@ -449,7 +520,8 @@ def train(argv=None) -> dict:
         # Every random choice of an epoch follows from (seed, epoch): resuming is exact.
         generator = torch.Generator().manual_seed(args.seed * 100_003 + epoch)
         torch.manual_seed(args.seed * 100_003 + epoch)
-        frozen = bool(args.init) and epoch < args.warmup_epochs
+        warmup = args.warmup_epochs if args.warmup_epochs is not None else int(bool(args.init))
+        frozen = epoch < warmup
         for name in camera_set:
             camera_set[name].freeze() if frozen else camera_set[name].unfreeze()
         order = torch.randperm(len(samples), generator=generator)
