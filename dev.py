@@ -1,14 +1,16 @@
 #!/usr/bin/env python3
-"""The way in: set up a development environment for unicam and run the demo or the checks.
+"""The way in: set up a development environment for unicam and run the main job or the checks.
 
-    python3 dev.py run     # the camera-model demo table (examples/demo_models.py)
+    python3 dev.py run     # the main job: self-calibration on the synthetic room (about 10 min)
     python3 dev.py test    # ruff check, ruff format --check, pytest, mkdocs build --strict
+    python3 dev.py demo    # the camera-model table (examples/demo_models.py, about 1 s)
 
 Standard library only, so it runs on any Python 3.10+ with pip. It creates (or reuses) a
 virtual environment in .venv beside this file and installs the project into it with
 ``pip install -c constraints.txt -e ".[dev]"``. The install is skipped while a stamp in .venv
 (a hash of pyproject.toml and constraints.txt) matches and ``import unicam`` works; edit either
-file, or delete .venv, to reinstall. Extra arguments after ``test`` go to pytest.
+file, or delete .venv, to reinstall. Extra arguments after ``test`` go to pytest, after ``run``
+to the trainer (``python3 dev.py run --model ucm``).
 """
 
 from __future__ import annotations
@@ -26,6 +28,9 @@ VENV = ROOT / ".venv"
 STAMP = VENV / "unicam-dev.stamp"
 INPUTS = ("pyproject.toml", "constraints.txt")
 DEMO = Path("examples") / "demo_models.py"
+TRAINER = Path("examples") / "selfcalib_euroc.py"
+# The main job: the reference trainer on its built-in synthetic sequence, sized for 2 CPU cores.
+MAIN_JOB = ["--preset", "cpu", "--model", "ds", "--out", "runs/main"]
 ENV = {
     "PYTHONHASHSEED": "0",
     "MPLBACKEND": "Agg",
@@ -146,8 +151,14 @@ def ensure_env() -> Path:
 
 
 def run(python: Path, args: list[str]) -> int:
+    command = [TRAINER.as_posix(), *MAIN_JOB, *args]
+    say(f"running {' '.join(command)}")
+    return call([str(python), *command])
+
+
+def demo(python: Path) -> int:
     say(f"running {DEMO.as_posix()}")
-    return call([str(python), str(DEMO), *args])
+    return call([str(python), str(DEMO)])
 
 
 def test(python: Path, pytest_args: list[str]) -> int:
@@ -177,7 +188,17 @@ def parser() -> argparse.ArgumentParser:
     commands = main.add_subparsers(dest="command", metavar="COMMAND", required=True)
     commands.add_parser(
         "run",
-        help="the main job: the camera-model demo table (examples/demo_models.py)",
+        help="the main job: learn a DS camera's intrinsics from the synthetic room's video "
+        "(examples/selfcalib_euroc.py --preset cpu, about 10 minutes on 2 cores); extra "
+        "arguments go to the trainer",
+        description="Run examples/selfcalib_euroc.py " + " ".join(MAIN_JOB) + " [ARGS...] "
+        "with the venv's python: it prints the learned and the true intrinsics and the mapping "
+        "error, and writes runs/main/.",
+        usage="dev.py run [TRAINER_ARGS...]",
+    )
+    commands.add_parser(
+        "demo",
+        help="the camera-model table (examples/demo_models.py)",
         description="Run examples/demo_models.py with the venv's python.",
     )
     commands.add_parser(
@@ -191,14 +212,14 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
-    # Everything after `test` belongs to pytest (argparse would try to read `-k expr` itself);
-    # only `test -h` / `test --help` stay with argparse.
-    if argv[:1] == ["test"] and argv[1:] not in (["-h"], ["--help"]):
-        pytest_args = argv[2:] if argv[1:2] == ["--"] else argv[1:]
-        return test(ensure_env(), pytest_args)
+    # Everything after `test` belongs to pytest, after `run` to the trainer (argparse would
+    # try to read `-k expr` itself); only `-h` / `--help` stay with argparse.
+    if argv[:1] in (["test"], ["run"]) and argv[1:] not in (["-h"], ["--help"]):
+        rest = argv[2:] if argv[1:2] == ["--"] else argv[1:]
+        return (test if argv[0] == "test" else run)(ensure_env(), rest)
     args = parser().parse_args(argv)
-    if args.command == "run":
-        return run(ensure_env(), [])
+    if args.command == "demo":
+        return demo(ensure_env())
     return test(ensure_env(), [])
 
 

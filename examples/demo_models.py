@@ -5,7 +5,7 @@ the angle between unproject(project(P)) and P / |P|, the pixel distance between
 project(unproject(p)) and p over every pixel of the 752 x 480 image that the model unprojects,
 each in float64 and float32, and the field of view from ``cam.fov()``.
 
-    python3 dev.py run          # or: python examples/demo_models.py
+    python3 dev.py demo         # or: python examples/demo_models.py
 """
 
 from __future__ import annotations
