@@ -6,7 +6,7 @@ intrinsics from the frames alone, initialised from the image size (fx = fy = (W 
 centre, alpha 0.5, beta 1, xi 0). Printed: a markdown table of the parameter errors, the
 mapping error against the truth and the wall time per model.
 
-    python benchmarks/selfcalib_synthetic.py                       # the defaults below
+    python benchmarks/selfcalib_synthetic.py                       # --preset cpu, 3 models
     python benchmarks/selfcalib_synthetic.py --models ds --epochs 4 --out runs/bench
 
 Every other option is passed to the trainer as it is (``--size``, ``--batch-size``, ...).
@@ -23,13 +23,9 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
-# Sized for a CPU (2 cores, about 10 minutes per model); on a GPU use the paper's settings
-# (--size 384x256 --batch-size 16 --epochs 50 --width 32).
-DEFAULTS = [
-    "--size", "128x96", "--frames", "100", "--epochs", "8", "--steps-per-epoch", "100",
-    "--batch-size", "4", "--width", "16", "--lr", "5e-4", "--lr-intrinsics", "3e-3",
-    "--lr-step", "3", "--quiet",
-]  # fmt: skip
+# The trainer's CPU preset (2 cores, about 10 minutes per model); on a GPU pass the paper's
+# settings instead: --preset paper (384x256, batch 16, 50 epochs, width 32).
+DEFAULTS = ["--preset", "cpu", "--quiet"]
 
 
 def _trainer():
