@@ -15,6 +15,7 @@ from typing import Any, ClassVar
 
 import torch
 from torch import Tensor
+from torch.autograd import forward_ad
 
 __all__ = ["CameraModel", "Bound"]
 
@@ -81,7 +82,38 @@ def nonzero_sqrt(squared: Tensor, eps: float) -> tuple[Tensor, Tensor]:
     backward pass finite (a ``where`` on the output alone still propagates NaN).
     """
     nonzero = squared > eps
-    return torch.sqrt(torch.where(nonzero, squared, 1.0)), nonzero
+    # in place on the fresh output of where (sqrt's backward needs only its result)
+    return torch.where(nonzero, squared, 1.0).sqrt_(), nonzero
+
+
+def sum_of_squares(*terms: Tensor) -> Tensor:
+    """``t0 * t0 + t1 * t1 + ...``, summed in place into the first product: one buffer less
+    per term (the products' backward keeps their inputs, not their results). Plain products
+    and sums, not addcmul: rounded as torch.compile's kernels round them."""
+    total = terms[0] * terms[0]
+    for term in terms[1:]:
+        square = term * term
+        total = total.add_(square) if total.shape == square.shape else total + square
+    return total
+
+
+def in_front(x: Tensor, y: Tensor, z: Tensor) -> Tensor:
+    """The pinhole's domain ``z > eps |P|`` with ``|P|^2 > tiny``: bounded ``1 / z``.
+
+    A mask needs no autograd graph: it is computed on detached values, in place.
+    """
+    x, y, z = x.detach(), y.detach(), z.detach()
+    squared = x * x
+    if squared.shape == y.shape == z.shape:
+        # detached, so one scratch buffer can take every product (a fresh buffer costs more
+        # than the arithmetic: the allocator hands back untouched pages)
+        scratch = torch.mul(y, y)
+        squared += scratch
+        squared += torch.mul(z, z, out=scratch)
+    else:
+        squared = squared + y * y + z * z
+    nonzero = squared > tiny(x.dtype)
+    return (z > squared.sqrt_().mul_(epsilon(x.dtype))) & nonzero
 
 
 def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
@@ -92,7 +124,201 @@ def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
 def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
     """``1 / denominator`` where ``ok``, 1 elsewhere, NaN-free both ways (one division for
     several numerators)."""
-    return 1.0 / torch.where(ok, denominator, 1.0)
+    # in place on the fresh output of where (the reciprocal's backward needs only its result)
+    return torch.where(ok, denominator, 1.0).reciprocal_()
+
+
+# ------------------------------------------------------------------------------------------------
+# The CPU eager path. Eager torch makes one pass over memory per operation and a fresh buffer
+# for every result. At a million points the buffers outgrow the caches and the allocator hands
+# back untouched pages, which costs more than the arithmetic; and torch.stack along the last
+# dim, which interleaves the result, costs as much as several elementwise ops. So large inputs
+# are evaluated in chunks whose temporaries stay in a core's cache, and results are written
+# column by column into their final tensor. Every value goes through the same operations as
+# with plain torch ops, so results agree bit for bit, but for the last bit of transcendental
+# functions (atan2, sin, ...): ATen evaluates those with a vectorised kernel and the tail of
+# an array with the scalar one, and a chunk moves where the tail falls.
+
+#: Results per chunk and pair of threads (ATen gives a thread at least 32768 elements).
+CHUNK = 1 << 16
+
+
+def _plain() -> bool:
+    """Whether to stay with plain torch ops: under torch.compile (which fuses them itself), in
+    forward-mode AD and under torch.func transforms (which hand-written autograd Functions and
+    ``out=`` writes would not carry)."""
+    if torch.compiler.is_compiling() or forward_ad._current_level >= 0:
+        return True
+    return torch._C._functorch.peek_interpreter_stack() is not None
+
+
+def broadcast_shape(*shapes: Sequence[int]) -> torch.Size:
+    """``torch.broadcast_shapes`` in plain Python: that one goes through torch's symbolic-shape
+    machinery and costs tens of microseconds a call, more than a small projection.
+
+    Example:
+        >>> broadcast_shape((4, 1, 3), (5, 1), ())
+        torch.Size([4, 5, 3])
+    """
+    ndim = max(map(len, shapes))
+    out = [1] * ndim
+    for shape in shapes:
+        for i, size in enumerate(shape, ndim - len(shape)):
+            if size != 1:
+                if out[i] != 1 and out[i] != size:
+                    raise RuntimeError(f"shapes {[tuple(s) for s in shapes]} do not broadcast")
+                out[i] = size
+    return torch.Size(out)
+
+
+def _needs_grad(*tensors: Tensor) -> bool:
+    return torch.is_grad_enabled() and any(t.requires_grad for t in tensors)
+
+
+def _affine_into(out: Tensor, mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor]):
+    # A product and a sum, rounded as f * m + c is everywhere else (torch.compile's kernels
+    # included); addcmul would fuse them (one rounding) and differ in the last bit.
+    torch.add(mx * f[0], c[0], out=out[..., 0])
+    torch.add(my * f[1], c[1], out=out[..., 1])
+    return out
+
+
+class _Pixels(torch.autograd.Function):
+    """``(fx mx + cx, fy my + cy)`` written straight into one ``(..., 2)`` tensor of ``dtype``;
+    the gradients are the affine map's, reduced to each input's shape."""
+
+    @staticmethod
+    def forward(ctx, mx, my, fx, fy, cx, cy, dtype):
+        shape = broadcast_shape(mx.shape, my.shape, fx.shape, fy.shape, cx.shape, cy.shape)
+        out = _affine_into(mx.new_empty((*shape, 2), dtype=dtype), mx, my, (fx, fy), (cx, cy))
+        ctx.save_for_backward(mx, my, fx, fy)
+        ctx.shapes = (cx.shape, cy.shape)
+        return out
+
+    @staticmethod
+    def backward(ctx, grad):
+        mx, my, fx, fy = ctx.saved_tensors
+        gu, gv = grad.to(mx.dtype).unbind(-1)
+        need = ctx.needs_input_grad
+        grads = [None] * 7
+        for i, (g, m, f) in enumerate(((gu, mx, fx), (gv, my, fy))):
+            if need[i]:
+                grads[i] = (g * f).sum_to_size(m.shape)
+            if need[2 + i]:
+                grads[2 + i] = (g * m).sum_to_size(f.shape)
+            if need[4 + i]:
+                grads[4 + i] = g.sum_to_size(ctx.shapes[i])
+        return tuple(grads)
+
+
+def pixels_from(mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor], dtype):
+    """``torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), -1).to(dtype)``, without the stack.
+
+    Example:
+        >>> one = torch.tensor(1.0)
+        >>> pixels_from(torch.tensor([0.5]), torch.tensor([2.0]), (one, one), (one, one), torch.float32)
+        tensor([[1.5000, 3.0000]])
+    """
+    if _plain():
+        return torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), dim=-1).to(dtype)
+    if _needs_grad(mx, my, *f, *c):
+        return _Pixels.apply(mx, my, *f, *c, dtype)
+    shape = broadcast_shape(mx.shape, my.shape, *(t.shape for t in (*f, *c)))
+    return _affine_into(mx.new_empty((*shape, 2), dtype=dtype), mx, my, f, c)
+
+
+class _Interleave(torch.autograd.Function):
+    """``torch.stack(columns, -1).to(dtype)`` for columns of one shape, column by column."""
+
+    @staticmethod
+    def forward(ctx, dtype, *columns):
+        ctx.dtypes = [c.dtype for c in columns]
+        return _interleave_into(columns, dtype)
+
+    @staticmethod
+    def backward(ctx, grad):
+        return (None, *(g.to(d) for g, d in zip(grad.unbind(-1), ctx.dtypes, strict=True)))
+
+
+def _interleave_into(columns: Sequence[Tensor], dtype: torch.dtype) -> Tensor:
+    out = columns[0].new_empty((*columns[0].shape, len(columns)), dtype=dtype)
+    for i, column in enumerate(columns):
+        out[..., i] = column
+    return out
+
+
+def interleave(columns: Sequence[Tensor], dtype: torch.dtype) -> Tensor:
+    """``torch.stack(columns, -1).to(dtype)``, each column copied into its strided slot.
+
+    Example:
+        >>> interleave([torch.tensor([1.0, 2.0]), torch.tensor([3.0, 4.0])], torch.float64)
+        tensor([[1., 3.],
+                [2., 4.]], dtype=torch.float64)
+    """
+    if _plain() or len({c.shape for c in columns}) > 1:
+        return torch.stack(torch.broadcast_tensors(*columns), dim=-1).to(dtype)
+    if _needs_grad(*columns):
+        return _Interleave.apply(dtype, *columns)
+    return _interleave_into(columns, dtype)
+
+
+def _chunk_plan(inputs: Tensor, params: Tensor) -> tuple[int, int] | None:
+    """``(dim, step)``: split ``inputs`` (``(..., W)``) along ``dim`` into pieces of ``step``,
+    or None for one piece. The dim is the outermost one along which the parameters are shared
+    (size 1) whose pieces hold about ``CHUNK`` results; small or GPU inputs stay whole."""
+    target = CHUNK * max(1, torch.get_num_threads() // 2)
+    # the product of the two sizes bounds the result's: most calls stop here, cheaply
+    if inputs.numel() // inputs.shape[-1] * (params.numel() // params.shape[-1]) < 2 * target:
+        return None
+    if inputs.device.type != "cpu":
+        return None
+    shape = broadcast_shape(inputs.shape[:-1], params.shape[:-1])
+    total = math.prod(shape)
+    if total < 2 * target:
+        return None
+    offset_in, offset_params = len(shape) - (inputs.ndim - 1), len(shape) - (params.ndim - 1)
+    per = total
+    for i, size in enumerate(shape):
+        per //= size  # results per index of dim i
+        shared = i < offset_params or params.shape[i - offset_params] == 1
+        if i < offset_in or inputs.shape[i - offset_in] != size or not shared:
+            if per < target:
+                return None
+            continue
+        if per <= target:
+            step = target // per
+            return (i - offset_in, step) if size > step else None
+    return None
+
+
+def _pieces(core, dim: int, step: int, out_dtype, inputs: Tensor, params: Tensor):
+    """``core(inputs, params, out_dtype)`` piece by piece along ``dim``, into whole outputs."""
+    out = valid = None
+    start = 0
+    for piece in inputs.split(step, dim):
+        result, mask = core(piece, params, out_dtype)
+        if out is None:
+            at = result.ndim - (inputs.ndim - dim)  # the same dim of the result
+            shape = list(result.shape)
+            shape[at] = inputs.shape[dim]
+            out = result.new_empty(shape)
+            valid = mask.new_empty(shape[:-1])
+        length = piece.shape[dim]
+        out.narrow(at, start, length).copy_(result)
+        valid.narrow(at, start, length).copy_(mask)
+        start += length
+    return out, valid
+
+
+def evaluate(core, inputs: Tensor, params: Tensor, out_dtype: torch.dtype):
+    """``core(inputs, params, out_dtype) -> (result, valid)``, in cache-sized pieces where that
+    pays: large inputs on the CPU, when no gradient is wanted. (With gradients the pieces'
+    saved tensors outgrow the cache anyway, and recomputing them in the backward pass, which
+    would keep only the inputs, costs more time than the cache saves.)"""
+    plan = None if _plain() or _needs_grad(inputs, params) else _chunk_plan(inputs, params)
+    if plan is None:
+        return core(inputs, params, out_dtype)
+    return _pieces(core, *plan, out_dtype, inputs, params)
 
 
 def tiny(dtype: torch.dtype) -> float:
@@ -495,8 +721,9 @@ class CameraModel:
 
     def _prepare(
         self, inputs: Tensor, width: int, argument: str
-    ) -> tuple[list[Tensor], Tensor, torch.dtype]:
-        """Check ``inputs`` and return (per-parameter tensors aligned with it, inputs, out dtype)."""
+    ) -> tuple[Tensor, Tensor, torch.dtype]:
+        """Check ``inputs`` and return (the parameters aligned with it, ``(*B, *1, P)``, the
+        inputs in the compute dtype, the output dtype)."""
         if not isinstance(inputs, Tensor):
             raise TypeError(f"{argument} must be a torch.Tensor, got {type(inputs).__name__}")
         if not inputs.is_floating_point():
@@ -514,7 +741,7 @@ class CameraModel:
         if leading > len(batch):
             sample_dims = leading - len(batch)
             try:
-                torch.broadcast_shapes(batch, inputs.shape[: len(batch)])
+                broadcast_shape(batch, inputs.shape[: len(batch)])
             except RuntimeError:
                 raise ValueError(
                     f"{argument} of shape {tuple(inputs.shape)} does not broadcast with the camera "
@@ -528,7 +755,7 @@ class CameraModel:
         compute = torch.float32 if out_dtype in _HALF_DTYPES else out_dtype
         params = self._params.to(compute)
         params = params.reshape(*batch, *([1] * sample_dims), params.shape[-1])
-        return list(params.unbind(-1)), inputs.to(compute), out_dtype
+        return params, inputs.to(compute), out_dtype
 
     def project(self, points: Tensor) -> tuple[Tensor, Tensor]:
         """Project 3D points in the camera frame to pixels.
@@ -547,12 +774,17 @@ class CameraModel:
             >>> pixels[0], valid
             (tensor([365.8900, 249.3300]), tensor([ True, False]))
         """
-        (fx, fy, cx, cy, *extra), points, out_dtype = self._prepare(points, 3, "points")
+        params, points, out_dtype = self._prepare(points, 3, "points")
+        return evaluate(type(self)._project_points, points, params, out_dtype)
+
+    @classmethod
+    def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype):
+        fx, fy, cx, cy, *extra = params.unbind(-1)
         x, y, z = points.unbind(-1)
-        mx, my, valid = self._project(tuple(extra), x, y, z)
-        pixels = torch.stack((fx * mx + cx, fy * my + cy), dim=-1)
+        mx, my, valid = cls._project(tuple(extra), x, y, z)
+        pixels = pixels_from(mx, my, (fx, fy), (cx, cy), out_dtype)
         # A mask that depends on the points alone (the pinhole's) still gets the full shape.
-        return pixels.to(out_dtype), valid.expand(pixels.shape[:-1])
+        return pixels, valid.expand(pixels.shape[:-1])
 
     def unproject(self, pixels: Tensor) -> tuple[Tensor, Tensor]:
         """Unproject pixels to unit-norm rays (bearing vectors) in the camera frame.
@@ -571,10 +803,15 @@ class CameraModel:
             >>> rays, valid
             (tensor([0., 0., 1.]), tensor(True))
         """
-        (fx, fy, cx, cy, *extra), pixels, out_dtype = self._prepare(pixels, 2, "pixels")
+        params, pixels, out_dtype = self._prepare(pixels, 2, "pixels")
+        return evaluate(type(self)._unproject_pixels, pixels, params, out_dtype)
+
+    @classmethod
+    def _unproject_pixels(cls, pixels: Tensor, params: Tensor, out_dtype: torch.dtype):
+        fx, fy, cx, cy, *extra = params.unbind(-1)
         u, v = pixels.unbind(-1)
-        rx, ry, rz, valid = self._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
-        rays = torch.stack((rx, ry, rz), dim=-1).to(out_dtype)
+        rx, ry, rz, valid = cls._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
+        rays = interleave((rx, ry, rz), out_dtype)
         return rays, valid.expand(rays.shape[:-1])
 
     def project_depth(self, points: Tensor, kind: str = "z") -> tuple[Tensor, Tensor, Tensor]:

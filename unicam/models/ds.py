@@ -7,7 +7,7 @@ from typing import Any
 
 import torch
 
-from ..base import Bound, CameraModel, nonzero_sqrt, tiny
+from ..base import Bound, CameraModel, nonzero_sqrt, sum_of_squares, tiny
 from .ucm import unified_mz, unified_project
 
 
@@ -62,9 +62,9 @@ class DS(CameraModel):
     def _project(cls, extra, x, y, z):
         xi, alpha = extra
         eps = tiny(x.dtype)
-        rho2 = x * x + y * y
+        rho2 = sum_of_squares(x, y)
         d1, nonzero1 = nonzero_sqrt(rho2 + z * z, eps)
-        k = xi * d1 + z
+        k = (xi * d1).add_(z)
         d2, nonzero2 = nonzero_sqrt(rho2 + k * k, eps)
         return unified_project(alpha, x, y, k, d2, nonzero1 & nonzero2)
 

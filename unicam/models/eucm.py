@@ -8,7 +8,7 @@ from typing import Any
 
 import torch
 
-from ..base import Bound, CameraModel, nonzero_sqrt, tiny
+from ..base import Bound, CameraModel, nonzero_sqrt, sum_of_squares, tiny
 from .ucm import unified_mz, unified_project
 
 
@@ -60,7 +60,7 @@ class EUCM(CameraModel):
     @classmethod
     def _project(cls, extra, x, y, z):
         alpha, beta = extra
-        d, nonzero = nonzero_sqrt(beta * (x * x + y * y) + z * z, tiny(x.dtype))
+        d, nonzero = nonzero_sqrt((beta * sum_of_squares(x, y)).add_(z * z), tiny(x.dtype))
         return unified_project(alpha, x, y, z, d, nonzero)
 
     @classmethod

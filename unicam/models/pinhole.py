@@ -7,7 +7,7 @@ from typing import Any
 
 import torch
 
-from ..base import CameraModel, epsilon, nonzero_sqrt, safe_reciprocal, tiny
+from ..base import CameraModel, in_front, safe_reciprocal
 
 
 class Pinhole(CameraModel):
@@ -53,8 +53,7 @@ class Pinhole(CameraModel):
 
     @classmethod
     def _project(cls, extra, x, y, z):
-        d, nonzero = nonzero_sqrt(x * x + y * y + z * z, tiny(x.dtype))
-        valid = nonzero & (z > epsilon(x.dtype) * d)
+        valid = in_front(x, y, z)
         inverse = safe_reciprocal(z, valid)
         return x * inverse, y * inverse, valid
 

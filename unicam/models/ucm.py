@@ -12,7 +12,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import Bound, CameraModel, epsilon, nonzero_sqrt, safe_reciprocal, tiny
+from ..base import Bound, CameraModel, epsilon, nonzero_sqrt, safe_reciprocal, sum_of_squares, tiny
 
 
 def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):
@@ -23,11 +23,21 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     needs no division and so no special case at alpha = 0 or 1. A relative margin of one
     machine epsilon keeps the denominator (which vanishes on the boundary for alpha <= 0.5)
     bounded away from zero.
+
+    For alpha <= 0.5 the condition's left side is computed exactly as the denominator (the
+    same operations on the same values), so the mask tests the very number divided by.
     """
-    high = torch.maximum(alpha, 1 - alpha)
-    low = 1 - high
-    valid = nonzero & (high * z + low * d > epsilon(z.dtype) * d)
-    inverse = safe_reciprocal(alpha * d + (1 - alpha) * z, valid)
+    # the mask on detached values: it needs no autograd graph
+    zd, dd = z.detach(), d.detach()
+    complement = 1 - alpha
+    high = torch.maximum(alpha, complement).detach()
+    low = torch.minimum(alpha, complement).detach()
+    left, scratch = high * zd, low * dd
+    left += scratch
+    same = scratch.shape == dd.shape
+    valid = left > (torch.mul(dd, epsilon(z.dtype), out=scratch) if same else dd * epsilon(z.dtype))
+    valid &= nonzero
+    inverse = safe_reciprocal((alpha * d).add_(complement * z), valid)
     return x * inverse, y * inverse, valid
 
 
@@ -90,7 +100,7 @@ class UCM(CameraModel):
     @classmethod
     def _project(cls, extra, x, y, z):
         (alpha,) = extra
-        d, nonzero = nonzero_sqrt(x * x + y * y + z * z, tiny(x.dtype))
+        d, nonzero = nonzero_sqrt(sum_of_squares(x, y, z), tiny(x.dtype))
         return unified_project(alpha, x, y, z, d, nonzero)
 
     @classmethod
