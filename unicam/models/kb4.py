@@ -17,7 +17,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, epsilon, nonzero_sqrt, tiny
+from ..base import CameraModel, _plain, broadcast_shape, epsilon, nonzero_sqrt, tiny
 
 # ------------------------------------------------------------------------------------------------
 # polynomial helpers: batched, fixed work (no data-dependent Python control flow)
@@ -33,9 +33,15 @@ def polyval(coeffs: Sequence[Any], x: Tensor, trailing: int = 0) -> Tensor:
     are appended to them: ``x`` may carry that many sample dims more than they do.
     """
     coeffs = [c[(...,) + (None,) * trailing] if isinstance(c, Tensor) else c for c in coeffs]
-    result = torch.zeros_like(x) + coeffs[-1]
-    for c in reversed(coeffs[:-1]):
-        result = result * x + c
+    if len(coeffs) == 1:
+        return torch.zeros_like(x) + coeffs[0]
+    result = x * coeffs[-1]
+    for i, c in enumerate(reversed(coeffs[:-1])):
+        # a literal zero coefficient (the odd polynomials) adds nothing: skip the pass
+        if not (isinstance(c, int | float) and c == 0):
+            result = result + c
+        if i < len(coeffs) - 2:
+            result = result * x
     return result
 
 
@@ -166,6 +172,27 @@ def _(k):
     return k.new_empty(shape), k.new_empty(shape), k.new_empty(shape, dtype=torch.bool)
 
 
+_PER_CAMERA: dict = {}
+
+
+def per_camera(op, k: Tensor):
+    """``op(k)`` for per-camera constants (root searches over the coefficients ``k``),
+    remembered for the last 256 distinct coefficient values on the CPU: every call with the
+    same camera would otherwise repeat a search that costs more than projecting a thousand
+    points. Traced code (torch.compile, torch.func) and other devices compute it each time."""
+    if k.device.type != "cpu" or k.dtype not in (torch.float32, torch.float64) or _plain():
+        return op(k)
+    if k.numel() > 4096:
+        return op(k)
+    key = (op, k.dtype, tuple(k.shape), k.contiguous().numpy().tobytes())
+    found = _PER_CAMERA.get(key)
+    if found is None:
+        if len(_PER_CAMERA) >= 256:
+            _PER_CAMERA.pop(next(iter(_PER_CAMERA)))
+        found = _PER_CAMERA[key] = op(k)
+    return found
+
+
 def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor]:
     """``(theta_max, d_max, fold)`` for the coefficient tensors ``k1..k4`` (detached).
 
@@ -177,7 +204,9 @@ def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor]:
         >>> round(theta_max.item() ** 2, 6), fold.item()  # 1 - 0.3 theta^2 = 0
         (3.333333, True)
     """
-    return _limits_op(torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1))
+    return per_camera(
+        _limits_op, torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1)
+    )
 
 
 @torch.library.custom_op("unicam::kb4_solve", mutates_args=())
@@ -196,7 +225,7 @@ def _solve_op(
     """
     k = k.unbind(-1)
     t = torch.minimum(r, d_max)
-    shape = torch.broadcast_shapes(t.shape, theta_max.shape)
+    shape = broadcast_shape(t.shape, theta_max.shape)
     t = t.expand(shape)
     T = detached_root(d_max - t)
     # -- the bracket from the table
@@ -205,7 +234,7 @@ def _solve_op(
         0.0, 1.0, cells + 1, dtype=t.dtype, device=t.device
     )
     grid_d = grid * _poly([c[..., None] for c in k], grid * grid)
-    cell = (grid_d[..., 1:] < t[..., None]).sum(-1, keepdim=True).clamp(max=cells - 1)
+    cell = _count_below(grid_d[..., 1:], t).clamp(max=cells - 1)
     grid, grid_d = grid.expand(*shape, cells + 1), grid_d.expand(*shape, cells + 1)
     lo, hi = grid.gather(-1, cell)[..., 0], grid.gather(-1, cell + 1)[..., 0]
     d_lo, d_hi = grid_d.gather(-1, cell)[..., 0], grid_d.gather(-1, cell + 1)[..., 0]
@@ -214,15 +243,20 @@ def _solve_op(
     rise = torch.where(top, g_lo - T, t - d_lo)
     gap = torch.where(top, g_lo, d_hi - d_lo)
     theta = lo + (hi - lo) * (rise / torch.where(gap > 0, gap, 1.0)).clamp(0, 1)
-    # -- safeguarded Newton
+    # -- safeguarded Newton. A root stops changing once its residual is down to the rounding
+    # of d (four ulps of the target, a sixteenth of what the caller accepts), so each one
+    # depends on its own iterates only; the loop ends when all have, or the iterations run out.
     best, best_f = theta, torch.full_like(t, math.inf)
+    enough = 4 * epsilon(t.dtype) * t
+    active = torch.ones_like(t, dtype=torch.bool)
     for i in range(iterations + 1):
         theta2 = theta * theta
         f = theta * _poly(k, theta2) - t
         size = f.abs()
-        better = size < best_f
+        better = (size < best_f) & active
         best, best_f = torch.where(better, theta, best), torch.where(better, size, best_f)
-        if i == iterations:
+        active = best_f > enough
+        if i == iterations or not bool(active.any()):
             break
         lo = torch.where(f < 0, theta, lo)
         hi = torch.where(f > 0, theta, hi)
@@ -239,6 +273,15 @@ def _solve_op(
 @_solve_op.register_fake
 def _(k, r, theta_max, d_max, fold, iterations):
     return r.new_empty(torch.broadcast_shapes(r.shape, theta_max.shape))
+
+
+def _count_below(table: Tensor, t: Tensor) -> Tensor:
+    """``(table < t[..., None]).sum(-1, keepdim=True)`` for a table ascending along its last
+    dim: a binary search where one table serves every entry (a single camera), which saves
+    comparing each entry with every row of the table."""
+    if table.numel() == table.shape[-1]:
+        return torch.searchsorted(table.reshape(-1).contiguous(), t.contiguous())[..., None]
+    return (table < t[..., None]).sum(-1, keepdim=True)
 
 
 def _theta_over_sin(theta: Tensor, sin: Tensor) -> Tensor:

@@ -9,8 +9,8 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, epsilon, safe_divide, tiny
-from .kb4 import detached_root, polynomial_roots, polyval
+from ..base import CameraModel, broadcast_shape, epsilon, safe_divide, tiny
+from .kb4 import _count_below, detached_root, per_camera, polynomial_roots, polyval
 
 
 def _radius_cap(dtype: torch.dtype) -> float:
@@ -97,7 +97,9 @@ def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
         >>> round(r_max.item() ** 2, 6), fold.item()  # d(r (1 - 0.3 r^2)) / dr = 1 - 0.9 r^2
         (1.111111, True)
     """
-    return _limits_op(torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1))
+    return per_camera(
+        _limits_op, torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1)
+    )
 
 
 @torch.library.custom_op("unicam::radtan_solve", mutates_args=())
@@ -130,7 +132,7 @@ def _solve_op(
     # tau = 3 (p1 e_y + p2 e_x); h increases on the whole disk (h' >= the eigenvalue bound) and
     # turns at its edge in the worst direction: a fold, handled as in KB4. Its perpendicular
     # component r^2 (p1 e_x - p2 e_y) turns m away from e, by up to 10 degrees at the edge.
-    shape = torch.broadcast_shapes(t.shape, r_top.shape)
+    shape = broadcast_shape(t.shape, r_top.shape)
     t = t.expand(shape)
     unit_x = mx / torch.where(t > 0, t, 1.0)
     unit_y = my / torch.where(t > 0, t, 1.0)
@@ -139,7 +141,7 @@ def _solve_op(
     scale = [2.0 ** -(levels - 1 - i) for i in range(levels)]
     grid_r = r_top[..., None] * torch.tensor(scale, dtype=mx.dtype, device=mx.device)
     grid_rho = polyval([0, 1, 0, k1, 0, k2], grid_r, 1)
-    count = (grid_rho < t[..., None]).sum(-1, keepdim=True)
+    count = _count_below(grid_rho, t)
     grid_r = torch.cat((torch.zeros_like(grid_r[..., :1]), grid_r, grid_r[..., -1:]), -1)
     grid_r = grid_r.expand(*shape, levels + 2)
     lo, hi = grid_r.gather(-1, count)[..., 0], grid_r.gather(-1, count + 1)[..., 0]
@@ -186,11 +188,14 @@ def _solve_op(
         candidate = r - f * numerator / torch.where(ok, denominator, 1.0)
         ok = ok & (candidate >= lo) & (candidate <= hi) & (candidate != r)
         done = f.abs() <= 8 * eps * (target + r * (1 + s * (k1.abs() + s * k2.abs())))
+        if bool(done.all()):  # every r is frozen: further iterations change nothing
+            break
         r = torch.where(done, r, torch.where(ok, candidate, 0.5 * (lo + hi)))
     # -- planar Newton from the radial solution along e
     x, y = r * unit_x, r * unit_y
     kk = (k1, k2, p1, p2)
     limit = r_top * r_top
+    moving = torch.ones_like(x, dtype=torch.bool)
     for _ in range(planar):
         fx_, fy_, j11, j12, j22 = _distort(kk, x, y)
         ex, ey = fx_ - mx, fy_ - my
@@ -204,8 +209,14 @@ def _solve_op(
         nx = x - dx.clamp(-2 * r_top, 2 * r_top)
         ny = y - dy.clamp(-2 * r_top, 2 * r_top)
         outside = nx * nx + ny * ny >= limit
-        x = torch.where(outside, 0.5 * (x + nx), nx)
-        y = torch.where(outside, 0.5 * (y + ny), ny)
+        nx = torch.where(outside, 0.5 * (x + nx), nx)
+        ny = torch.where(outside, 0.5 * (y + ny), ny)
+        # A point stops once its step is down to the rounding of the residual (a few ulps of
+        # x and y), so each depends on its own iterates only; the loop ends when all have.
+        x, y = torch.where(moving, nx, x), torch.where(moving, ny, y)
+        moving &= torch.maximum(dx.abs(), dy.abs()) > 4 * eps * (x.abs() + y.abs())
+        if not bool(moving.any()):
+            break
     # keep what failed to converge bounded: onto the disk's edge
     s = x * x + y * y
     shrink = torch.where(s > limit, r_top / detached_root(torch.where(s > limit, s, limit)), 1.0)
