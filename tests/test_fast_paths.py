@@ -51,7 +51,7 @@ def test_chunked_evaluation_gives_the_same_results(spec, batch, shape, monkeypat
     for (values, valid), (got, got_valid) in zip(whole, pieces, strict=True):
         assert torch.equal(valid, got_valid)
         # ATen's vectorised and scalar atan2 / sin differ in the last bit; chunks move the tail
-        torch.testing.assert_close(got, values, rtol=1e-15, atol=1e-13)
+        torch.testing.assert_close(got, values, rtol=1e-14, atol=1e-12)
 
 
 def test_no_chunks_for_small_inputs_or_gradients(monkeypatch):

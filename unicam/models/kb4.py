@@ -289,7 +289,7 @@ def _theta_over_sin(theta: Tensor, sin: Tensor) -> Tensor:
     small = theta < 1e-3
     t2 = theta * theta
     series = 1 + t2 / 6 + 7 * t2 * t2 / 360
-    return torch.where(small, series, theta / torch.where(small, torch.ones_like(sin), sin))
+    return torch.where(small, series, theta / torch.where(small, 1.0, sin))
 
 
 def _sin_over_theta(theta: Tensor) -> Tensor:
@@ -297,7 +297,7 @@ def _sin_over_theta(theta: Tensor) -> Tensor:
     small = theta.abs() < 1e-3
     t2 = theta * theta
     series = 1 - t2 / 6 + t2 * t2 / 120
-    safe = torch.where(small, torch.ones_like(theta), theta)
+    safe = torch.where(small, 1.0, theta)
     return torch.where(small, series, torch.sin(safe) / safe)
 
 
@@ -372,15 +372,18 @@ class KB4(CameraModel):
         theta_max, _, _ = limits(extra)
         # On the unit sphere, after scaling by the largest component so that neither huge nor
         # tiny points over- or underflow: there rho = sin(theta), and rho = 0 is the axis.
-        scale = torch.maximum(torch.maximum(x.abs(), y.abs()), z.abs())
+        # The result does not depend on the scale (a point and its multiples project alike),
+        # so the scale carries no gradient: it is computed detached, its reciprocal once.
+        xd, yd, zd = x.detach(), y.detach(), z.detach()
+        scale = torch.maximum(torch.maximum(xd.abs(), yd.abs()), zd.abs())
         nonzero = scale * scale > tiny(x.dtype)
-        scale = torch.where(nonzero, scale, torch.ones_like(scale))
-        x, y = x / scale, y / scale
-        z = torch.where(nonzero, z / scale, torch.ones_like(z))  # the origin: any unit point
-        norm = torch.sqrt(x * x + y * y + z * z)
-        x, y, z = x / norm, y / norm, z / norm
+        inverse = torch.where(nonzero, scale, 1.0).reciprocal_()
+        x, y = x * inverse, y * inverse
+        z = torch.where(nonzero, z * inverse, 1.0)  # the origin: any unit point
+        inverse = torch.rsqrt(x * x + y * y + z * z)
+        x, y, z = x * inverse, y * inverse, z * inverse
         rho, off_axis = nonzero_sqrt(x * x + y * y, tiny(x.dtype))
-        theta = torch.atan2(torch.where(off_axis, rho, torch.zeros_like(rho)), z)
+        theta = torch.atan2(torch.where(off_axis, rho, 0.0), z)
         # (x, y) d(theta) / rho = (x, y) (theta / sin theta) poly(theta^2)
         factor = _theta_over_sin(theta, rho) * _poly(extra, theta * theta)
         valid = nonzero & (theta < theta_max)

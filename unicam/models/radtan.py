@@ -9,7 +9,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, broadcast_shape, epsilon, safe_divide, tiny
+from ..base import CameraModel, broadcast_shape, epsilon, tiny
 from .kb4 import _count_below, detached_root, per_camera, polynomial_roots, polyval
 
 
@@ -22,15 +22,18 @@ def _radius_cap(dtype: torch.dtype) -> float:
     return epsilon(dtype) ** -0.5
 
 
-def _distort(k: Sequence[Tensor], x: Tensor, y: Tensor):
-    """``(mx, my)`` and the symmetric Jacobian ``(j11, j12, j22)`` of the distortion at (x, y)."""
+def _distort(k: Sequence[Tensor], x: Tensor, y: Tensor, jacobian: bool = True):
+    """``(mx, my)`` and the symmetric Jacobian ``(j11, j12, j22)`` of the distortion at (x, y)
+    (only ``(mx, my)`` without ``jacobian``)."""
     k1, k2, p1, p2 = k
     xx, yy, xy = x * x, y * y, x * y
     s = xx + yy
     radial = 1 + s * (k1 + s * k2)
-    slope = k1 + 2 * k2 * s  # d radial / d s
     mx = x * radial + 2 * p1 * xy + p2 * (s + 2 * xx)
     my = y * radial + p1 * (s + 2 * yy) + 2 * p2 * xy
+    if not jacobian:
+        return mx, my
+    slope = k1 + 2 * k2 * s  # d radial / d s
     j11 = radial + 2 * xx * slope + 2 * p1 * y + 6 * p2 * x
     j12 = 2 * xy * slope + 2 * p1 * x + 2 * p2 * y
     j22 = radial + 2 * yy * slope + 6 * p1 * y + 2 * p2 * x
@@ -307,15 +310,18 @@ class RadTan(CameraModel):
     def _project(cls, extra, x, y, z):
         r_max, _ = limits(extra)
         limit = torch.minimum(r_max, torch.full_like(r_max, _radius_cap(x.dtype)))
-        d2 = x * x + y * y + z * z
-        forward = (d2 > tiny(x.dtype)) & (z > 0) & (z * z > epsilon(x.dtype) ** 2 * d2)
-        xp, yp = safe_divide(x, z, forward), safe_divide(y, z, forward)
-        inside = xp * xp + yp * yp < limit * limit
+        # the masks on detached values: they need no autograd graph
+        xd, yd, zd = x.detach(), y.detach(), z.detach()
+        d2 = xd * xd + yd * yd + zd * zd
+        forward = (d2 > tiny(x.dtype)) & (zd > 0) & (zd * zd > epsilon(x.dtype) ** 2 * d2)
+        z_safe = torch.where(forward, z, 1.0)  # one where for both quotients (safe_divide's)
+        xp, yp = x / z_safe, y / z_safe
+        xpd, ypd = xp.detach(), yp.detach()
+        inside = xpd * xpd + ypd * ypd < limit * limit
         valid = forward & inside
         # outside the disk the polynomial may overflow: distort a harmless point instead
-        xp = torch.where(inside, xp, torch.zeros_like(xp))
-        yp = torch.where(inside, yp, torch.zeros_like(yp))
-        mx, my, *_ = _distort(extra, xp, yp)
+        xp, yp = torch.where(inside, xp, 0.0), torch.where(inside, yp, 0.0)
+        mx, my = _distort(extra, xp, yp, jacobian=False)
         return mx, my, valid
 
     @classmethod
