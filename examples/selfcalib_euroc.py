@@ -244,7 +244,14 @@ def smoothness(disparity: Tensor, image: Tensor) -> Tensor:
     return (dx * torch.exp(-ix)).mean() + (dy * torch.exp(-iy)).mean()
 
 
-def compute_loss(depth_net, pose_net, cameras: CameraModel, frames: Tensor, net_input: Tensor):
+def compute_loss(
+    depth_net,
+    pose_net,
+    cameras: CameraModel,
+    frames: Tensor,
+    net_input: Tensor,
+    smoothness_weight: float = 1e-3,
+):
     """frames, net_input: (B, 3 frames [previous, target, next], 3, H, W)."""
     target = frames[:, 1]
     disparities = depth_net(net_input[:, 1])
@@ -267,7 +274,7 @@ def compute_loss(depth_net, pose_net, cameras: CameraModel, frames: Tensor, net_
         smooth = smoothness(
             disparities[scale], F.interpolate(target, disparities[scale].shape[-2:])
         )
-        total = total + photo + 1e-3 / 2**scale * smooth
+        total = total + photo + smoothness_weight / 2**scale * smooth
     return total / len(disparities)
 
 
@@ -338,6 +345,7 @@ def arguments(argv=None) -> argparse.Namespace:
     )
     p.add_argument("--steps-per-epoch", type=int, default=0, help="0: one pass over the data")
     p.add_argument("--width", type=int, default=32, help="network width")
+    p.add_argument("--smoothness", type=float, default=1e-3, help="edge-aware smoothness weight")
     p.add_argument("--frames", type=int, default=200, help="frames of the synthetic sequence")
     p.add_argument(
         "--rotation", type=float, default=0.035, help="synthetic: rotation per frame, radians"
@@ -547,7 +555,7 @@ def train(argv=None) -> dict:
             mean = batch.mean((1, 2, 3, 4), keepdim=True)
             net_input = ((batch - mean) * contrast + mean * brightness).clamp(0, 1)
             cameras = camera_set.batch([names[i] for i, _ in chosen], flip=flip)
-            loss = compute_loss(depth_net, pose_net, cameras, batch, net_input)
+            loss = compute_loss(depth_net, pose_net, cameras, batch, net_input, args.smoothness)
             if not torch.isfinite(loss):
                 status = (
                     f"stopped: non-finite loss ({loss.item()}) at epoch {epoch + 1}, step "
