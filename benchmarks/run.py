@@ -158,11 +158,13 @@ def best_times(functions: dict[str, Callable], rounds: int, sample: float, devic
     return best
 
 
-def copy_bandwidth(nbytes: int, rounds: int, device: str) -> float:
-    """Bytes read + written per second by ``dst.copy_(src)`` of ``nbytes``."""
+def copy_bandwidth(nbytes: int, rounds: int, device: str, fresh: bool = False) -> float:
+    """Bytes read + written per second by ``dst.copy_(src)`` of ``nbytes`` (``fresh``: by
+    ``src.clone()``, into a newly allocated tensor, as every operation returns one)."""
     src = torch.ones(nbytes // 4, device=device)
     dst = torch.empty_like(src)
-    seconds = best_times({"copy": lambda: dst.copy_(src)}, rounds, 0.05, device)["copy"]
+    copy = src.clone if fresh else (lambda: dst.copy_(src))
+    seconds = best_times({"copy": copy}, rounds, 0.05, device)["copy"]
     return 2 * nbytes / seconds
 
 
@@ -482,7 +484,9 @@ def meta(args) -> dict:
         "python": platform.python_version(),
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
         "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-        "command": "python benchmarks/run.py" + (" --quick" if args.quick else ""),
+        "command": "python benchmarks/run.py"
+        + (" --quick" if args.quick else "")
+        + (f" --threads {args.threads}" if args.threads else ""),
         "quick": args.quick,
     }
 
@@ -652,7 +656,9 @@ def markdown(results) -> str:
             f"Memory-copy bandwidth ({device}, bytes read + written): "
             f"{values['working_set'] / 1e9:.1f} GB/s for a {values['working_set_bytes'] / 2**20:.0f} MiB "
             f"buffer (the 1e6-point working set; the bound below), {values['large'] / 1e9:.1f} GB/s "
-            f"for {values['large_bytes'] / 2**20:.0f} MiB."
+            f"for {values['large_bytes'] / 2**20:.0f} MiB; {values['fresh_output'] / 1e9:.1f} GB/s "
+            "for the working set copied into a new tensor (`clone`: the fresh pages an "
+            "operation's result lands in cost extra)."
         )
     lines.append("")
     rows = results["throughput"]
@@ -826,6 +832,7 @@ def main(argv=None) -> None:
         results["bandwidth"][device] = {
             "working_set": copy_bandwidth(working_set, rounds, device),
             "working_set_bytes": working_set,
+            "fresh_output": copy_bandwidth(working_set, rounds, device, fresh=True),
             "large": copy_bandwidth(large, rounds, device),
             "large_bytes": large,
         }

@@ -155,8 +155,7 @@ def _size(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
     return _poly([c.abs() for c in k], theta2)
 
 
-@torch.library.custom_op("unicam::kb4_limits", mutates_args=())
-def _limits_op(k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+def _limits(k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     """``(theta_max, d(theta_max), fold)`` per camera from ``k = (..., [k1, k2, k3, k4])``."""
     k1, k2, k3, k4 = k.unbind(-1)
     lo = torch.zeros_like(k1)
@@ -164,6 +163,13 @@ def _limits_op(k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     s_max, fold = first_root([1 + lo, 3 * k1, 5 * k2, 7 * k3, 9 * k4], lo, lo + math.pi**2)
     theta_max = torch.where(fold, torch.sqrt(s_max), lo + math.pi)
     return theta_max, theta_max * _poly((k1, k2, k3, k4), theta_max * theta_max), fold
+
+
+@torch.library.custom_op("unicam::kb4_limits", mutates_args=())
+def _limits_op(k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """``_limits`` as one opaque op, remembered per camera (``per_camera``); the body runs
+    eagerly even inside a compiled graph, so compiled code reuses it too."""
+    return per_camera(_limits, k)
 
 
 @_limits_op.register_fake
@@ -179,7 +185,8 @@ def per_camera(op, k: Tensor):
     """``op(k)`` for per-camera constants (root searches over the coefficients ``k``),
     remembered for the last 256 distinct coefficient values on the CPU: every call with the
     same camera would otherwise repeat a search that costs more than projecting a thousand
-    points. Traced code (torch.compile, torch.func) and other devices compute it each time."""
+    points. Fresh copies are returned (a compiled graph may reuse an op's output buffer).
+    Other devices, torch.func and forward-mode AD compute it each time."""
     if k.device.type != "cpu" or k.dtype not in (torch.float32, torch.float64) or _plain():
         return op(k)
     if k.numel() > 4096:
@@ -190,7 +197,7 @@ def per_camera(op, k: Tensor):
         if len(_PER_CAMERA) >= 256:
             _PER_CAMERA.pop(next(iter(_PER_CAMERA)))
         found = _PER_CAMERA[key] = op(k)
-    return found
+    return tuple(t.clone() for t in found)
 
 
 def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor]:
@@ -204,9 +211,7 @@ def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor]:
         >>> round(theta_max.item() ** 2, 6), fold.item()  # 1 - 0.3 theta^2 = 0
         (3.333333, True)
     """
-    return per_camera(
-        _limits_op, torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1)
-    )
+    return _limits_op(torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1))
 
 
 @torch.library.custom_op("unicam::kb4_solve", mutates_args=())

@@ -48,8 +48,7 @@ def _size(k: Sequence[Tensor], x: Tensor, y: Tensor) -> Tensor:
     return r * (1 + s * (k1.abs() + s * k2.abs())) + 3 * (p1.abs() + p2.abs()) * s
 
 
-@torch.library.custom_op("unicam::radtan_limits", mutates_args=())
-def _limits_op(k: Tensor) -> tuple[Tensor, Tensor]:
+def _limits(k: Tensor) -> tuple[Tensor, Tensor]:
     """``(r_max, fold)`` per camera from ``k = (..., [k1, k2, p1, p2])``; see ``RadTan``."""
     k1, k2, p1, p2 = k.unbind(-1)
     a = 6 * torch.sqrt(p1 * p1 + p2 * p2)
@@ -82,6 +81,13 @@ def _limits_op(k: Tensor) -> tuple[Tensor, Tensor]:
     return r_max, fold
 
 
+@torch.library.custom_op("unicam::radtan_limits", mutates_args=())
+def _limits_op(k: Tensor) -> tuple[Tensor, Tensor]:
+    """``_limits`` as one opaque op, remembered per camera (``per_camera``); the body runs
+    eagerly even inside a compiled graph, so compiled code reuses it too."""
+    return per_camera(_limits, k)
+
+
 @_limits_op.register_fake
 def _(k):
     shape = k.shape[:-1]
@@ -100,9 +106,7 @@ def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
         >>> round(r_max.item() ** 2, 6), fold.item()  # d(r (1 - 0.3 r^2)) / dr = 1 - 0.9 r^2
         (1.111111, True)
     """
-    return per_camera(
-        _limits_op, torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1)
-    )
+    return _limits_op(torch.stack(torch.broadcast_tensors(*[c.detach() for c in k]), -1))
 
 
 @torch.library.custom_op("unicam::radtan_solve", mutates_args=())
