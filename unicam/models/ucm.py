@@ -59,8 +59,8 @@ class UCM(CameraModel):
 
     Projection ``u = fx x / (alpha d + (1 - alpha) z) + cx`` with ``d = |P|``, valid for
     ``z > -w1 d``. It equals Geyer's / Mei's form with ``xi = alpha / (1 - alpha)`` and focal
-    ``f / (1 - alpha)``. ``alpha = 0`` is the pinhole; any ``alpha > 0`` sees past 90 degrees off axis, widest (all
-    but straight back) at ``alpha = 0.5``.
+    ``f / (1 - alpha)``. ``alpha = 0`` is the pinhole; any ``alpha > 0`` sees past 90 degrees
+    off axis, widest (all but straight back) at ``alpha = 0.5``.
 
     Args:
         fx: focal length in x, in pixels, > 0.
