@@ -211,8 +211,11 @@ class _Pixels(torch.autograd.Function):
         return tuple(grads)
 
 
-def pixels_from(mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor], dtype):
-    """``torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), -1).to(dtype)``, without the stack.
+def pixels_from(
+    mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor], dtype, out=None
+) -> Tensor:
+    """``torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), -1).to(dtype)``, without the stack
+    (and into ``out`` where given and no gradient is wanted).
 
     Example:
         >>> one = torch.tensor(1.0)
@@ -223,8 +226,10 @@ def pixels_from(mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor]
         return torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), dim=-1).to(dtype)
     if _needs_grad(mx, my, *f, *c):
         return _Pixels.apply(mx, my, *f, *c, dtype)
-    shape = broadcast_shape(mx.shape, my.shape, *(t.shape for t in (*f, *c)))
-    return _affine_into(mx.new_empty((*shape, 2), dtype=dtype), mx, my, f, c)
+    if out is None:
+        shape = broadcast_shape(mx.shape, my.shape, *(t.shape for t in (*f, *c)))
+        out = mx.new_empty((*shape, 2), dtype=dtype)
+    return _affine_into(out, mx, my, f, c)
 
 
 class _Interleave(torch.autograd.Function):
@@ -240,15 +245,17 @@ class _Interleave(torch.autograd.Function):
         return (None, *(g.to(d) for g, d in zip(grad.unbind(-1), ctx.dtypes, strict=True)))
 
 
-def _interleave_into(columns: Sequence[Tensor], dtype: torch.dtype) -> Tensor:
-    out = columns[0].new_empty((*columns[0].shape, len(columns)), dtype=dtype)
+def _interleave_into(columns: Sequence[Tensor], dtype: torch.dtype, out=None) -> Tensor:
+    if out is None:
+        out = columns[0].new_empty((*columns[0].shape, len(columns)), dtype=dtype)
     for i, column in enumerate(columns):
         out[..., i] = column
     return out
 
 
-def interleave(columns: Sequence[Tensor], dtype: torch.dtype) -> Tensor:
-    """``torch.stack(columns, -1).to(dtype)``, each column copied into its strided slot.
+def interleave(columns: Sequence[Tensor], dtype: torch.dtype, out=None) -> Tensor:
+    """``torch.stack(columns, -1).to(dtype)``, each column copied into its strided slot (of
+    ``out`` where given and no gradient is wanted).
 
     Example:
         >>> interleave([torch.tensor([1.0, 2.0]), torch.tensor([3.0, 4.0])], torch.float64)
@@ -259,7 +266,7 @@ def interleave(columns: Sequence[Tensor], dtype: torch.dtype) -> Tensor:
         return torch.stack(torch.broadcast_tensors(*columns), dim=-1).to(dtype)
     if _needs_grad(*columns):
         return _Interleave.apply(dtype, *columns)
-    return _interleave_into(columns, dtype)
+    return _interleave_into(columns, dtype, out)
 
 
 def _chunk_plan(inputs: Tensor, params: Tensor) -> tuple[int, int] | None:
@@ -292,19 +299,25 @@ def _chunk_plan(inputs: Tensor, params: Tensor) -> tuple[int, int] | None:
 
 
 def _pieces(core, dim: int, step: int, out_dtype, inputs: Tensor, params: Tensor):
-    """``core(inputs, params, out_dtype)`` piece by piece along ``dim``, into whole outputs."""
+    """``core(inputs, params, out_dtype, out)`` piece by piece along ``dim``: the first piece
+    gives the shape of the whole, every later one is written straight into its slice."""
     out = valid = None
     start = 0
     for piece in inputs.split(step, dim):
-        result, mask = core(piece, params, out_dtype)
+        length = piece.shape[dim]
         if out is None:
+            result, mask = core(piece, params, out_dtype)
             at = result.ndim - (inputs.ndim - dim)  # the same dim of the result
             shape = list(result.shape)
             shape[at] = inputs.shape[dim]
             out = result.new_empty(shape)
             valid = mask.new_empty(shape[:-1])
-        length = piece.shape[dim]
-        out.narrow(at, start, length).copy_(result)
+            out.narrow(at, 0, length).copy_(result)
+        else:
+            target = out.narrow(at, start, length)
+            result, mask = core(piece, params, out_dtype, target)
+            if result is not target:  # a path that could not write in place
+                target.copy_(result)
         valid.narrow(at, start, length).copy_(mask)
         start += length
     return out, valid
@@ -778,11 +791,11 @@ class CameraModel:
         return evaluate(type(self)._project_points, points, params, out_dtype)
 
     @classmethod
-    def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype):
+    def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
         fx, fy, cx, cy, *extra = params.unbind(-1)
         x, y, z = points.unbind(-1)
         mx, my, valid = cls._project(tuple(extra), x, y, z)
-        pixels = pixels_from(mx, my, (fx, fy), (cx, cy), out_dtype)
+        pixels = pixels_from(mx, my, (fx, fy), (cx, cy), out_dtype, out)
         # A mask that depends on the points alone (the pinhole's) still gets the full shape.
         return pixels, valid.expand(pixels.shape[:-1])
 
@@ -807,11 +820,11 @@ class CameraModel:
         return evaluate(type(self)._unproject_pixels, pixels, params, out_dtype)
 
     @classmethod
-    def _unproject_pixels(cls, pixels: Tensor, params: Tensor, out_dtype: torch.dtype):
+    def _unproject_pixels(cls, pixels: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
         fx, fy, cx, cy, *extra = params.unbind(-1)
         u, v = pixels.unbind(-1)
         rx, ry, rz, valid = cls._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
-        rays = interleave((rx, ry, rz), out_dtype)
+        rays = interleave((rx, ry, rz), out_dtype, out)
         return rays, valid.expand(rays.shape[:-1])
 
     def project_depth(self, points: Tensor, kind: str = "z") -> tuple[Tensor, Tensor, Tensor]:
