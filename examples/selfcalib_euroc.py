@@ -306,7 +306,7 @@ PRESETS = {
         "batch_size": 4,
         "width": 16,
         "lr": 5e-4,
-        "lr_intrinsics": 3e-3,
+        "lr_intrinsics": 2e-2,
         "lr_step": 4,
         "rotation": 0.06,
         "translation": 0.05,
