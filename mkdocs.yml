@@ -41,7 +41,7 @@ nav:
   - Calibration files: calibration-files.md
   - Command line: command-line.md
   - Comparison with other tools: comparison.md
-  # The benchmarks page (docs/benchmarks.md) adds its own line here: - Benchmarks: benchmarks.md
+  - Benchmarks: benchmarks.md
   - API reference: api.md
 
 markdown_extensions:
