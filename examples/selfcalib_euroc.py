@@ -434,7 +434,11 @@ def score(camera: CameraModel, truth: CameraModel) -> dict:
     return result
 
 
-def write_history(out: str, history: list[dict], names: list[str]) -> None:
+def write_history(
+    out: str, history: list[dict], names: list[str], truths: dict[str, dict] | None = None
+) -> None:
+    """OUT/intrinsics.csv and OUT/intrinsics.png; ``truths`` (per sequence, parameter name to
+    value, when a reference of the same model is known) draws each true value dashed."""
     if not history:
         return
     with open(os.path.join(out, "intrinsics.csv"), "w", newline="") as file:
@@ -453,9 +457,11 @@ def write_history(out: str, history: list[dict], names: list[str]) -> None:
     for axis, name in zip(axes[0], params, strict=True):
         for sequence in names:
             rows = [r for r in history if r["sequence"] == sequence]
-            axis.plot(
+            line = axis.plot(
                 [r["epoch"] for r in rows], [r[name] for r in rows], marker=".", label=sequence
-            )
+            )[0]
+            if truths and name in truths.get(sequence, {}):
+                axis.axhline(truths[sequence][name], color=line.get_color(), linestyle="--")
         axis.set_title(name)
         axis.set_xlabel("epoch")
     axes[0][0].legend(fontsize="small")
@@ -501,6 +507,11 @@ def train(argv=None) -> dict:
     samples = [(i, t) for i, s in enumerate(sequences) for t in range(1, len(s.frames) - 1)]
     per_epoch = args.steps_per_epoch or max(1, len(samples) // args.batch_size)
     names = [s.name for s in sequences]
+    truths = {
+        s.name: dict(zip(s.truth.param_names, s.truth.resize(s.size).params.tolist(), strict=True))
+        for s in sequences
+        if s.truth is not None and s.truth.name == args.model
+    }
 
     def save_checkpoint(epoch: int) -> None:
         state = {
@@ -613,7 +624,7 @@ def train(argv=None) -> dict:
                 flush=True,
             )
         save_checkpoint(epoch + 1)
-        write_history(args.out, history, names)
+        write_history(args.out, history, names, truths)
 
     learned = original(camera_set, sequences)
     cameras = [learned[name] for name in names]
