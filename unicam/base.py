@@ -121,6 +121,14 @@ def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
     return numerator / torch.where(ok, denominator, 1.0)
 
 
+def inside_image(u: Tensor, v: Tensor, size: tuple[int, int], margin: float = 0.0) -> Tensor:
+    """``CameraModel.in_image`` on separate ``u`` and ``v`` planes: whether each pixel lies in
+    ``[-0.5 + margin, W - 0.5 - margin] x [-0.5 + margin, H - 0.5 - margin]``."""
+    width, height = size
+    low = -0.5 + margin
+    return (u >= low) & (u <= width - 0.5 - margin) & (v >= low) & (v <= height - 0.5 - margin)
+
+
 def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
     """``1 / denominator`` where ``ok``, 1 elsewhere, NaN-free both ways (one division for
     several numerators)."""
@@ -932,9 +940,7 @@ class CameraModel:
         width, height = self._image_size(size, "in_image")
         if not isinstance(pixels, Tensor) or pixels.ndim == 0 or pixels.shape[-1] != 2:
             raise ValueError("pixels must be a tensor of shape (..., 2)")
-        u, v = pixels.unbind(-1)
-        low = -0.5 + margin
-        return (u >= low) & (u <= width - 0.5 - margin) & (v >= low) & (v <= height - 0.5 - margin)
+        return inside_image(*pixels.unbind(-1), (width, height), margin)
 
     def scale(self, factor: float | Sequence[float]) -> CameraModel:
         """The camera of the image resized by ``factor`` (or ``(sx, sy)``).

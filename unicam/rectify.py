@@ -16,7 +16,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .base import CameraModel, _as_size
+from .base import CameraModel, _as_size, inside_image
 from .models import Pinhole
 
 __all__ = ["INVALID", "pinhole_for", "remap_grid", "remap_maps", "source_pixels", "undistort_image"]
@@ -143,9 +143,7 @@ def _plane_maps(
     map_x, map_y = fx * mx + cx, fy * my + cy
     valid = valid & src_valid
     if src.size is not None:
-        src_width, src_height = src.size
-        valid = valid & (map_x >= -0.5) & (map_x <= src_width - 0.5)
-        valid = valid & (map_y >= -0.5) & (map_y <= src_height - 0.5)
+        valid = valid & inside_image(map_x, map_y, src.size)
     invalid = torch.full_like(map_x, INVALID)
     map_x = torch.where(valid, map_x, invalid).to(torch.float32)
     map_y = torch.where(valid, map_y, invalid).to(torch.float32)
