@@ -59,7 +59,7 @@ class Sequence:
     name: str
     frames: Tensor  # (N, 3, H, W) float32 in [0, 1] at the training resolution
     size: tuple[int, int]  # the original (width, height)
-    truth: CameraModel | None = None  # ground truth at the original resolution, if known
+    truth: CameraModel | None = None  # ground truth at `size` (the original resolution), if known
 
 
 def _read_image(path: str) -> Tensor:
@@ -134,16 +134,10 @@ def synthetic_sequence(
 def conv(cin: int, cout: int, stride: int = 1, norm: bool = False) -> nn.Sequential:
     """3 x 3 convolution, reflection padded, ELU; batch-normalised in the encoders, which train
     from scratch here (monodepth2's start from a pretrained, batch-normalised ResNet)."""
-    if not norm:
-        return nn.Sequential(
-            nn.ReflectionPad2d(1), nn.Conv2d(cin, cout, 3, stride), nn.ELU(inplace=True)
-        )
-    return nn.Sequential(
-        nn.ReflectionPad2d(1),
-        nn.Conv2d(cin, cout, 3, stride, bias=False),
-        nn.BatchNorm2d(cout),
-        nn.ELU(inplace=True),
-    )
+    layers = [nn.ReflectionPad2d(1), nn.Conv2d(cin, cout, 3, stride, bias=not norm)]
+    if norm:
+        layers.append(nn.BatchNorm2d(cout))
+    return nn.Sequential(*layers, nn.ELU(inplace=True))
 
 
 class DepthNet(nn.Module):
@@ -508,7 +502,7 @@ def train(argv=None) -> dict:
     per_epoch = args.steps_per_epoch or max(1, len(samples) // args.batch_size)
     names = [s.name for s in sequences]
     truths = {
-        s.name: dict(zip(s.truth.param_names, s.truth.resize(s.size).params.tolist(), strict=True))
+        s.name: dict(zip(s.truth.param_names, s.truth.params.tolist(), strict=True))
         for s in sequences
         if s.truth is not None and s.truth.name == args.model
     }
@@ -609,7 +603,7 @@ def train(argv=None) -> dict:
             )
             if sequence.truth is not None:
                 row["mapping_error_px"] = float(
-                    mapping_error(learned[sequence.name], sequence.truth.resize(sequence.size))
+                    mapping_error(learned[sequence.name], sequence.truth)
                 )
             history.append(row)
         if not args.quiet:
@@ -648,7 +642,7 @@ def train(argv=None) -> dict:
             "parameters": dict(zip(camera.param_names, camera.params.tolist(), strict=True)),
         }
         if sequence.truth is not None:
-            entry.update(score(camera, sequence.truth.resize(sequence.size)))
+            entry.update(score(camera, sequence.truth))
         report["sequences"][sequence.name] = entry
     with open(os.path.join(args.out, "report.json"), "w") as file:
         json.dump(report, file, indent=2)
