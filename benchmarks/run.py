@@ -60,36 +60,23 @@ import naive  # noqa: E402  (benchmarks/ is not a package)
 
 from unicam import DS, EUCM, KB4, UCM, Pinhole, RadTan  # noqa: E402
 from unicam.rectify import remap_maps  # noqa: E402
+from unicam.synthetic import reference_camera  # noqa: E402
 
-# Reference calibrations (design.md): EuRoC cam0 at 752 x 480 (UCM: Basalt's UCM fit of it;
-# RadTan: EuRoC's own sensor.yaml) and, for KB4, Basalt's RealSense T265 cam0 at 848 x 800.
+# Reference calibrations (design.md): EuRoC cam0 at 752 x 480 (pinhole, EUCM, DS: the library's
+# reference_camera; UCM: Basalt's UCM fit of it; RadTan: EuRoC's own sensor.yaml) and, for KB4,
+# Basalt's RealSense T265 cam0 at 848 x 800.
+
+
+def _reference(name: str) -> tuple[float, ...]:
+    """The library's EuRoC cam0 reference calibration of ``name``, as plain numbers."""
+    return tuple(reference_camera(name).params.tolist())
+
+
 CAMERAS = {
-    "pinhole": (Pinhole, (458.654, 457.296, 367.215, 248.375), (752, 480)),
+    "pinhole": (Pinhole, _reference("pinhole"), (752, 480)),
     "ucm": (UCM, (460.008, 458.703, 365.899, 249.331, 0.648148), (752, 480)),
-    "eucm": (
-        EUCM,
-        (
-            460.76484651566468,
-            459.4051018049483,
-            365.8937161309615,
-            249.33499869752445,
-            0.5903365915227143,
-            1.127468196965374,
-        ),
-        (752, 480),
-    ),  # fmt: skip
-    "ds": (
-        DS,
-        (
-            349.7560023050409,
-            348.72454229977037,
-            365.89440762590149,
-            249.32995565708704,
-            -0.2409573942178872,
-            0.566996899163044,
-        ),
-        (752, 480),
-    ),  # fmt: skip
+    "eucm": (EUCM, _reference("eucm"), (752, 480)),
+    "ds": (DS, _reference("ds"), (752, 480)),
     "kb4": (
         KB4,
         (
