@@ -294,11 +294,18 @@ def test_rotation_follows_opencv_meaning():
         source_pixels(src, dst, R=np.eye(3) * 2)
 
 
-def test_compiled_maps_equal_eager_maps():
+@pytest.mark.parametrize("sized", [True, False], ids=["src-size", "no-src-size"])
+@pytest.mark.parametrize("turn", [0.0, 0.3])
+def test_compiled_maps_equal_eager_maps(sized, turn):
+    """The fused kernel reads the mask off map_x when the source has a size and computes it
+    otherwise; both must agree with the float64 eager maps, rotated or not."""
     small = EUROC_DS.resize((188, 120))
+    small = small if sized else small.with_size(None)
     view = Pinhole(75.0, 75.0, 93.5, 59.5, size=(188, 120))
-    eager = remap_maps(small, view)
-    fused = remap_maps(small, view, compile=True)
+    R = cv2.Rodrigues(np.array([0.1, turn, 0.0]))[0] if turn else None
+    eager = remap_maps(small, view, R=R)
+    fused = remap_maps(small, view, R=R, compile=True)
+    assert fused[2].dtype == np.bool_ and (~eager[2]).any() == sized
     assert np.array_equal(eager[2], fused[2])
     np.testing.assert_allclose(fused[0], eager[0], atol=1e-3)  # float32 kernel
     np.testing.assert_allclose(fused[1], eager[1], atol=1e-3)

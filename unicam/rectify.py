@@ -120,20 +120,26 @@ def source_pixels(
 
 
 def _plane_maps(
-    src: CameraModel, dst: CameraModel, size: tuple[int, int], R: Tensor | None
-) -> tuple[Tensor, Tensor, Tensor]:
+    src: CameraModel, dst: CameraModel, size: tuple[int, int], R: Tensor | None, mask: bool = True
+) -> tuple[Tensor, Tensor, Tensor | None]:
     """``source_pixels`` for single cameras, written plane by plane for ``cv2.remap``.
 
     The same arithmetic as ``source_pixels``, but u, v, the ray's x, y, z and the maps stay
-    separate contiguous (H, W) planes instead of interleaved (H, W, 2|3) tensors: eagerly that
-    saves the stack and unbind copies, and under torch.compile the whole map becomes one
-    vectorised loop that reads nothing and writes the two float32 maps and the mask.
+    separate contiguous planes instead of interleaved (H, W, 2|3) tensors: eagerly that saves
+    the stack and unbind copies, and under torch.compile the whole map becomes one vectorised
+    loop that reads nothing and writes the two float32 maps (and the mask if ``mask``).
     """
     width, height = size
     dtype, device = dst.dtype, dst.device
+    if torch.compiler.is_compiling():
+        # One flat pixel index: inductor then fuses the whole map into a single loop, where
+        # the (H, W) planes of expand split it in two (1.0 ms against 3.3 ms at 752 x 480).
+        index = torch.arange(width * height, device=device)
+        u, v = (index % width).to(dtype), (index // width).to(dtype)
+    else:
+        u = torch.arange(width, dtype=dtype, device=device).expand(height, width)
+        v = torch.arange(height, dtype=dtype, device=device)[:, None].expand(height, width)
     fx, fy, cx, cy, *extra = dst.params.unbind(-1)
-    u = torch.arange(width, dtype=dtype, device=device).expand(height, width)
-    v = torch.arange(height, dtype=dtype, device=device)[:, None].expand(height, width)
     x, y, z, valid = type(dst)._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
     if R is not None:
         # A destination ray r is the source ray R^T r.
@@ -144,16 +150,15 @@ def _plane_maps(
     valid = valid & src_valid
     if src.size is not None:
         valid = valid & inside_image(map_x, map_y, src.size)
-    invalid = torch.full_like(map_x, INVALID)
-    map_x = torch.where(valid, map_x, invalid).to(torch.float32)
-    map_y = torch.where(valid, map_y, invalid).to(torch.float32)
-    return map_x, map_y, valid.expand(height, width)
+    map_x = torch.where(valid, map_x, INVALID).to(torch.float32).reshape(height, width)
+    map_y = torch.where(valid, map_y, INVALID).to(torch.float32).reshape(height, width)
+    return map_x, map_y, valid.expand_as(u).reshape(height, width) if mask else None
 
 
 _compiled_maps = None
 
 
-def _fused_plane_maps(*args) -> tuple[Tensor, Tensor, Tensor]:
+def _fused_plane_maps(*args) -> tuple[Tensor, Tensor, Tensor | None]:
     """``_plane_maps`` through ``torch.compile``: one fused, vectorised loop over the image.
     The first call per (models, size) compiles for a few seconds; later calls reuse it, for
     any parameter values."""
@@ -212,9 +217,14 @@ def remap_maps(
     rotation = _rotation(R, dtype, dst.device)
     if rotation is not None and rotation.shape != (3, 3):
         raise ValueError(f"remap_maps takes one rotation (3, 3), got {tuple(rotation.shape)}")
+    # With the source's size known a valid pixel lies inside its image, so never at INVALID,
+    # and the fused kernel leaves the mask out: inductor's CPU code stores bools slowly
+    # (writing the mask took 2.5 of 3.5 ms at 752 x 480); it is then read off map_x.
+    mask = src.size is None or not compile
     with torch.no_grad():
-        map_x, map_y, valid = build(src.to(dtype), dst.to(dtype), size, rotation)
-    return map_x.cpu().numpy(), map_y.cpu().numpy(), valid.cpu().numpy()
+        map_x, map_y, valid = build(src.to(dtype), dst.to(dtype), size, rotation, mask)
+    map_x, map_y = map_x.cpu().numpy(), map_y.cpu().numpy()
+    return map_x, map_y, valid.cpu().numpy() if mask else map_x != INVALID
 
 
 def remap_grid(
