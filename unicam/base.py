@@ -149,6 +149,8 @@ def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
 
 #: Results per chunk and pair of threads (ATen gives a thread at least 32768 elements).
 CHUNK = 1 << 16
+#: Points in the last two dims from which projection copies the coordinates out (see there).
+_COLUMNS_FROM = 3 * 4096
 
 
 def _plain() -> bool:
@@ -802,6 +804,11 @@ class CameraModel:
     def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
         fx, fy, cx, cy, *extra = params.unbind(-1)
         x, y, z = points.unbind(-1)
+        if points.shape[-2:].numel() >= _COLUMNS_FROM and not (_plain() or _needs_grad(points)):
+            # The columns of an interleaved (..., 3) tensor have stride 3, on which ATen's
+            # elementwise kernels run about 4x slower than on contiguous data; every model
+            # reads each coordinate several times, so one copy per column pays for itself.
+            x, y, z = x.contiguous(), y.contiguous(), z.contiguous()
         mx, my, valid = cls._project(tuple(extra), x, y, z)
         pixels = pixels_from(mx, my, (fx, fy), (cx, cy), out_dtype, out)
         # A mask that depends on the points alone (the pinhole's) still gets the full shape.
