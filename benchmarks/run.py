@@ -440,18 +440,24 @@ def map_contenders(name: str) -> dict[str, Callable]:
     return functions
 
 
-def map_agreement(name: str) -> float | None:
-    """Largest distance (px) between OpenCV's map and unicam's over pixels valid in both."""
+def map_agreement(name: str) -> dict[str, float]:
+    """Per unicam implementation, the largest distance (px) between OpenCV's map and unicam's
+    over pixels valid in both (none for a model OpenCV lacks)."""
     functions = map_contenders(name)
     theirs = [f for label, f in functions.items() if label.startswith("cv2")]
     if not theirs:
-        return None
+        return {}
     map_x, map_y = theirs[0]()
-    ours_x, ours_y, valid = functions["unicam eager (float64)"]()
-    inside = valid & (map_x > -1) & (map_y > -1)
-    if not inside.any():
-        return None
-    return float(max(np.abs(map_x - ours_x)[inside].max(), np.abs(map_y - ours_y)[inside].max()))
+    agreement = {}
+    for label, function in functions.items():
+        if label.startswith("unicam"):
+            ours_x, ours_y, valid = function()
+            inside = valid & (map_x > -1) & (map_y > -1)
+            if inside.any():
+                agreement[label] = float(
+                    max(np.abs(map_x - ours_x)[inside].max(), np.abs(map_y - ours_y)[inside].max())
+                )
+    return agreement
 
 
 # ------------------------------------------------------------------------------------------------
@@ -560,7 +566,12 @@ def run_maps(args, results) -> None:
         agreement = map_agreement(name)
         for label, seconds in times.items():
             results["maps"].append(
-                {"model": name, "impl": label, "ms": seconds * 1e3, "opencv_max_px": agreement}
+                {
+                    "model": name,
+                    "impl": label,
+                    "ms": seconds * 1e3,
+                    "opencv_max_px": agreement.get(label),
+                }  # fmt: skip
             )
         print(f"  maps {name}: " + ", ".join(f"{k} {v * 1e3:.2f} ms" for k, v in times.items()),
               file=sys.stderr)  # fmt: skip
@@ -742,7 +753,8 @@ def markdown(results) -> str:
             "### Building a 752 x 480 rectification map to a pinhole (CPU)",
             "",
             "Milliseconds, best of the rounds; the last column is the largest distance in pixels "
-            "between OpenCV's map and unicam's float64 one over pixels valid in both.",
+            "between OpenCV's map and that row's over pixels valid in both (both float32 arrays: "
+            "the float64 path rounds to OpenCV's values exactly).",
             "",
             "| model | implementation | ms | OpenCV / this | max px vs OpenCV |",
             "|---|---|---:|---:|---:|",
