@@ -19,6 +19,7 @@ name), or nothing: the built-in synthetic sequence rendered through ``--referenc
 EuRoC reference camera of ``--model``), whose ground truth then scores the result.
 
 Writes OUT/calibration.json (unicam JSON at the original resolution, one camera per sequence),
+the same cameras as Basalt JSON in OUT/calibration_basalt.json,
 OUT/report.json, OUT/intrinsics.csv and OUT/intrinsics.png (one row / curve per epoch) and
 OUT/checkpoint.pt (``--resume`` continues from it).
 """
@@ -625,6 +626,8 @@ def train(argv=None) -> dict:
     metadata = unicam.io.Metadata("unicam", cameras=[{"sequence": name} for name in names])
     if status == "finished":
         unicam.io.save(os.path.join(args.out, "calibration.json"), cameras, metadata=metadata)
+        # Basalt reads its own JSON (every model the trainer learns has a Basalt camera_type)
+        unicam.io.save(os.path.join(args.out, "calibration_basalt.json"), cameras, "basalt")
     report = {
         "status": status,
         "model": args.model,

@@ -60,6 +60,8 @@ def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
     assert os.path.isfile(tmp_path / "a" / "intrinsics.png")
     learned = io.load(tmp_path / "a" / "calibration.json")
     assert learned.name == "ucm" and learned.size == (64, 48)
+    basalt, metadata = io.load(tmp_path / "a" / "calibration_basalt.json", with_metadata=True)
+    assert metadata.format == "basalt" and basalt.allclose(learned, rtol=0, atol=0)
     with open(tmp_path / "a" / "report.json") as file:
         assert json.load(file)["sequences"]["MH_synthetic"]["parameters"]["alpha"] < 0.96
 
