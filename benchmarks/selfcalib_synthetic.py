@@ -3,7 +3,8 @@
 For each model (UCM, EUCM, DS) the room is rendered through the model's EuRoC reference camera
 (resized to the training size) and ``examples/selfcalib_euroc.py`` learns depth, pose and the
 intrinsics from the frames alone, initialised from the image size (fx = fy = (W + H) / 2,
-centre, alpha 0.5, beta 1, xi 0). Printed: a markdown table of the parameter errors, the
+centre, alpha 0.5, beta 1, xi 0, at the reference camera's own 752 x 480, where its pixels are
+square, and resized to the training size). Printed: a markdown table of the parameter errors, the
 mapping error against the truth and the wall time per model.
 
     python benchmarks/selfcalib_synthetic.py                       # --preset cpu, 3 models

@@ -61,6 +61,9 @@ class Sequence:
     frames: Tensor  # (N, 3, H, W) float32 in [0, 1] at the training resolution
     size: tuple[int, int]  # the original (width, height)
     truth: CameraModel | None = None  # ground truth at `size` (the original resolution), if known
+    # Where the pixels are square: the frames' own size (read from files), or for a synthetic
+    # sequence the size of the camera it was rendered through before the resize to `size`.
+    square_size: tuple[int, int] | None = None
 
 
 def _read_image(path: str) -> Tensor:
@@ -351,6 +354,12 @@ def arguments(argv=None) -> argparse.Namespace:
     p.add_argument("--max-frames", type=int, default=None, help="read at most this many")
     p.add_argument("--init-alpha", type=float, default=None, help="override the initial alpha")
     p.add_argument("--no-flip", action="store_true")
+    p.add_argument(
+        "--square-at-training-size",
+        action="store_true",
+        help="size-based guess with square pixels at the training size (the old guess) "
+        "instead of in the original frames",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     preset, _ = p.parse_known_args(argv)
     p.set_defaults(**PRESETS[preset.preset])
@@ -365,11 +374,14 @@ def build_sequences(args) -> list[Sequence]:
         truth = reference if reference is not None else reference_camera(args.model, args.size)
         if truth.size is None:
             raise SystemExit("--reference: the calibration has no image size")
-        return [
-            synthetic_sequence(
-                truth, args.size, args.frames, args.seed, args.rotation, args.translation
-            )
-        ]
+        sequence = synthetic_sequence(
+            truth, args.size, args.frames, args.seed, args.rotation, args.translation
+        )
+        # Rendered at the training size through the resized truth; its pixels are square at
+        # the truth's own size (EuRoC's 752 x 480 for the built-in reference cameras).
+        native = reference if reference is not None else reference_camera(args.model)
+        sequence.square_size = native.size
+        return [sequence]
     sequences = [load_sequence(path, args.size, args.max_frames) for path in args.data]
     names = [s.name for s in sequences]
     if len(set(names)) != len(names):
@@ -399,7 +411,16 @@ def build_cameras(args, sequences) -> CameraSet:
                 prior.resize(sequence.size), args.size, scale=scale
             )
         else:
-            camera = LearnableCamera.from_size(model, args.size, scale=scale)
+            # The size-based guess (fx = fy = (W + H) / 2, c at the centre) belongs where the
+            # pixels are square, the original frames, and is then resized to the training size.
+            # Made at the training size it would assume square pixels there, and start fy / fx
+            # wrong by the resize's aspect change (1.17 for 752 x 480 -> 128 x 96), a direction
+            # the joint training hardly corrects.
+            square = sequence.square_size or sequence.size
+            if args.square_at_training_size:
+                square = args.size
+            guess = LearnableCamera.from_size(model, square).camera(args.size)
+            camera = LearnableCamera.from_camera(guess, args.size, scale=scale)
         if args.init_alpha is not None and "alpha" in model.param_names:
             values = camera.camera().params.clone()
             values[model.param_names.index("alpha")] = args.init_alpha
