@@ -115,3 +115,20 @@ def test_flipped_batches_flip_the_intrinsics():
     batch = cams.batch(["s", "s"], flip=torch.tensor([False, True]))
     assert batch.cx.tolist() == [30.0, 33.0]
     assert trainer.parse_size("384x256") == (384, 256)
+
+
+@pytest.mark.parametrize("old_guess", [False, True])
+def test_size_guess_has_square_pixels_in_the_original_frames(old_guess):
+    """752 x 480 frames trained at 128 x 96: fx = fy = (752 + 480) / 2 at 752 x 480, resized,
+    so fy / fx is the resize's change of aspect; --square-at-training-size guesses at 128 x 96."""
+    trainer = _trainer()
+    extra = ["--square-at-training-size"] if old_guess else []
+    args = trainer.arguments(["--model", "ds", "--size", "128x96", *extra])
+    frames = torch.zeros(2, 3, 96, 128)
+    camera = trainer.build_cameras(args, [trainer.Sequence("a", frames, (752, 480))])["a"].camera()
+    fx, fy, cx, cy = camera.params[:4].tolist()
+    if old_guess:
+        assert fx == pytest.approx(112.0) and fy == pytest.approx(112.0)
+    else:
+        assert fx == pytest.approx(616.0 * 128 / 752) and fy == pytest.approx(616.0 * 96 / 480)
+    assert (cx, cy) == pytest.approx((63.5, 47.5))
