@@ -58,7 +58,7 @@ sys.path.insert(0, str(HERE))
 
 import naive  # noqa: E402  (benchmarks/ is not a package)
 
-from unicam import DS, EUCM, KB4, UCM, Pinhole, RadTan  # noqa: E402
+from unicam import DS, EUCM, KB4, UCM, Pinhole, RadTan, io  # noqa: E402
 from unicam.rectify import remap_maps  # noqa: E402
 from unicam.synthetic import reference_camera  # noqa: E402
 
@@ -72,25 +72,18 @@ def _reference(name: str) -> tuple[float, ...]:
     return tuple(reference_camera(name).params.tolist())
 
 
+def _t265_kb4() -> tuple[tuple[float, ...], tuple[int, int]]:
+    """Basalt's RealSense T265 cam0 (KB4), read from the calibration file the tests use."""
+    cam0 = io.load(ROOT / "tests" / "data" / "basalt" / "t265_kb4_calib.json")[0]
+    return tuple(cam0.params.tolist()), cam0.size
+
+
 CAMERAS = {
     "pinhole": (Pinhole, _reference("pinhole"), (752, 480)),
     "ucm": (UCM, (460.008, 458.703, 365.899, 249.331, 0.648148), (752, 480)),
     "eucm": (EUCM, _reference("eucm"), (752, 480)),
     "ds": (DS, _reference("ds"), (752, 480)),
-    "kb4": (
-        KB4,
-        (
-            286.60144163375526,
-            286.4617087423328,
-            422.2765876951761,
-            395.2246466040553,
-            -0.006762412326815424,
-            0.045170283325720005,
-            -0.043515167278210636,
-            0.008374959821591333,
-        ),
-        (848, 800),
-    ),  # fmt: skip
+    "kb4": (KB4, *_t265_kb4()),
     "radtan": (
         RadTan,
         (458.654, 457.296, 367.215, 248.375, -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
@@ -686,27 +679,10 @@ def markdown(results) -> str:
                     eager = _lookup(results, "throughput", device=device, model=name, op=op,
                                     impl="unicam eager", n=top)  # fmt: skip
                     for label in labels:
-                        cells = []
-                        for n in sizes:
-                            r = _lookup(
-                                results,
-                                "throughput",
-                                device=device,
-                                model=name,
-                                op=op,
-                                impl=label,
-                                n=n,
-                            )
-                            cells.append(f"{r['ns_per_point']:.1f}" if r else "")
-                        r = _lookup(
-                            results,
-                            "throughput",
-                            device=device,
-                            model=name,
-                            op=op,
-                            impl=label,
-                            n=top,
-                        )
+                        found = [_lookup(results, "throughput", device=device, model=name,
+                                         op=op, impl=label, n=n) for n in sizes]  # fmt: skip
+                        cells = [f"{r['ns_per_point']:.1f}" if r else "" for r in found]
+                        r = found[-1]  # at N = top, the largest size
                         relative = (
                             r["ns_per_point"] / eager["ns_per_point"] if r and eager else math.nan
                         )
