@@ -419,8 +419,8 @@ def build_cameras(args, sequences) -> CameraSet:
             square = sequence.square_size or sequence.size
             if args.square_at_training_size:
                 square = args.size
-            guess = LearnableCamera.from_size(model, square).camera(args.size)
-            camera = LearnableCamera.from_camera(guess, args.size, scale=scale)
+            guess = LearnableCamera.from_size(model, square).camera()
+            camera = LearnableCamera.from_camera(guess, args.size, scale=scale)  # resizes
         if args.init_alpha is not None and "alpha" in model.param_names:
             values = camera.camera().params.clone()
             values[model.param_names.index("alpha")] = args.init_alpha
