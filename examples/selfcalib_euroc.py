@@ -64,6 +64,10 @@ class Sequence:
     # Where the pixels are square: the frames' own size (read from files), or for a synthetic
     # sequence the size of the camera it was rendered through before the resize to `size`.
     square_size: tuple[int, int] | None = None
+    # The synthetic sequence's ground truth, for --oracle: (N, 1, H, W) range depth and
+    # (N, 4, 4) T_world_cam.
+    depth: Tensor | None = None
+    poses: Tensor | None = None
 
 
 def _read_image(path: str) -> Tensor:
@@ -128,7 +132,14 @@ def synthetic_sequence(
         translation=translation,
     )
     images = sequence.images.expand(-1, 3, -1, -1).contiguous()
-    return Sequence("synthetic", images, sequence.camera.size, truth.resize(size))
+    return Sequence(
+        "synthetic",
+        images,
+        sequence.camera.size,
+        truth.resize(size),
+        depth=sequence.depth,
+        poses=sequence.poses,
+    )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -249,35 +260,69 @@ def compute_loss(
     frames: Tensor,
     net_input: Tensor,
     smoothness_weight: float = 1e-3,
+    depth: Tensor | None = None,
+    poses: list[Tensor] | None = None,
 ):
-    """frames, net_input: (B, 3 frames [previous, target, next], 3, H, W)."""
+    """frames, net_input: (B, 3 frames [previous, target, next], 3, H, W).
+
+    ``depth`` (B, 1, H, W) range and ``poses`` (T_src_tgt (B, 4, 4) of the previous and the
+    next frame) replace the networks' outputs when given (``--oracle``).
+    """
     target = frames[:, 1]
-    disparities = depth_net(net_input[:, 1])
-    poses = [pose_net(net_input[:, 1], net_input[:, k]) for k in (0, 2)]
+    # With the true depth, one scale and no smoothness: every scale would see the same depth.
+    disparities = depth_net(net_input[:, 1]) if depth is None else [None]
+    if poses is None:
+        poses = [pose_net(net_input[:, 1], net_input[:, k]) for k in (0, 2)]
     identity = torch.cat([photometric(frames[:, k], target) for k in (0, 2)], 1)
     identity = identity + 1e-5 * torch.randn_like(identity)
     total = 0.0
     for scale, disparity in enumerate(disparities):
-        disparity = F.interpolate(disparity, size=target.shape[-2:], mode="bilinear")
-        depth = disparity_to_depth(disparity)
+        if disparity is not None:
+            disparity = F.interpolate(disparity, size=target.shape[-2:], mode="bilinear")
+        ranges = disparity_to_depth(disparity) if disparity is not None else depth
         losses = []
         for k, T in zip((0, 2), poses, strict=True):
-            warped, valid = synthesize(frames[:, k], depth, T, cameras, cameras, kind="range")
+            warped, valid = synthesize(frames[:, k], ranges, T, cameras, cameras, kind="range")
             loss = photometric(warped, target)
             losses.append(torch.where(valid, loss, torch.full_like(loss, 1e3)))
         combined = torch.cat((identity, torch.cat(losses, 1)), 1)
         best, index = combined.min(1, keepdim=True)
         mask = (index >= identity.shape[1]) & (best < 1e3)
         photo = (best * mask).sum() / mask.sum().clamp(min=1)
-        smooth = smoothness(
-            disparities[scale], F.interpolate(target, disparities[scale].shape[-2:])
-        )
-        total = total + photo + smoothness_weight / 2**scale * smooth
+        total = total + photo
+        if disparity is not None:
+            smooth = smoothness(
+                disparities[scale], F.interpolate(target, disparities[scale].shape[-2:])
+            )
+            total = total + smoothness_weight / 2**scale * smooth
     return total / len(disparities)
 
 
 # ---------------------------------------------------------------------------------------------
 # training
+
+
+def oracle(sequences, chosen, flip: Tensor, which: list[str], device):
+    """The true range depth of the chosen targets and their true T_src_tgt to the previous and
+    the next frame, mirrored with the flipped samples (None for what ``which`` leaves out)."""
+    depth = poses = None
+    if "depth" in which:
+        depth = torch.stack([sequences[i].depth[t] for i, t in chosen]).to(device)
+        depth = torch.where(flip[:, None, None, None], depth.flip(-1), depth)
+    if "pose" in which:
+        # Mirroring the image mirrors camera space in x: T becomes M T M, M = diag(-1, 1, 1, 1).
+        M = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0], dtype=torch.float64))
+        poses = []
+        for k in (-1, 1):
+            T = torch.stack(
+                [
+                    torch.linalg.inv(sequences[i].poses[t + k]) @ sequences[i].poses[t]
+                    for i, t in chosen
+                ]
+            )
+            T = torch.where(flip.cpu()[:, None, None], M @ T @ M, T)
+            poses.append(T.to(device, torch.float32))
+    return depth, poses
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -359,6 +404,14 @@ def arguments(argv=None) -> argparse.Namespace:
         action="store_true",
         help="size-based guess with square pixels at the training size (the old guess) "
         "instead of in the original frames",
+    )
+    p.add_argument(
+        "--oracle",
+        action="append",
+        choices=["depth", "pose"],
+        default=[],
+        help="diagnostic, synthetic sequence only: feed the true depth or the true poses in "
+        "place of the network's (repeatable)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     preset, _ = p.parse_known_args(argv)
@@ -520,6 +573,8 @@ def train(argv=None) -> dict:
         first_epoch, step, history = state["epoch"], state["step"], state["history"]
 
     frames = [s.frames.to(device) for s in sequences]
+    if args.oracle and any(s.depth is None or s.poses is None for s in sequences):
+        raise SystemExit("--oracle needs the ground truth of the synthetic sequence (no --data)")
     samples = [(i, t) for i, s in enumerate(sequences) for t in range(1, len(s.frames) - 1)]
     per_epoch = args.steps_per_epoch or max(1, len(samples) // args.batch_size)
     names = [s.name for s in sequences]
@@ -582,7 +637,17 @@ def train(argv=None) -> dict:
             mean = batch.mean((1, 2, 3, 4), keepdim=True)
             net_input = ((batch - mean) * contrast + mean * brightness).clamp(0, 1)
             cameras = camera_set.batch([names[i] for i, _ in chosen], flip=flip)
-            loss = compute_loss(depth_net, pose_net, cameras, batch, net_input, args.smoothness)
+            true_depth, true_poses = oracle(sequences, chosen, flip, args.oracle, device)
+            loss = compute_loss(
+                depth_net,
+                pose_net,
+                cameras,
+                batch,
+                net_input,
+                args.smoothness,
+                true_depth,
+                true_poses,
+            )
             if not torch.isfinite(loss):
                 status = (
                     f"stopped: non-finite loss ({loss.item()}) at epoch {epoch + 1}, step "

@@ -132,3 +132,23 @@ def test_size_guess_has_square_pixels_in_the_original_frames(old_guess):
     else:
         assert fx == pytest.approx(616.0 * 128 / 752) and fy == pytest.approx(616.0 * 96 / 480)
     assert (cx, cy) == pytest.approx((63.5, 47.5))
+
+
+def test_oracle_depth_and_pose_recover_the_camera(tmp_path):
+    """With the true depth and poses in place of the networks, the trainer's loss, warp, flips
+    and camera batching take the size-based guess (12 px off) to the true DS camera. Poses left
+    unmirrored on flipped samples end 4-5 px off; the networks' own runs 3-7 px (tutorial)."""
+    trainer = _trainer()
+    argv = [
+        "--preset", "cpu", "--model", "ds", "--oracle", "depth", "--oracle", "pose",
+        "--size", "96x64", "--frames", "30", "--epochs", "1", "--steps-per-epoch", "150",
+        "--batch-size", "2", "--quiet", "--out", str(tmp_path),
+    ]  # fmt: skip
+    report = trainer.train(argv)
+    assert report["sequences"]["synthetic"]["mapping_error_px"] < 0.5
+
+
+def test_oracle_needs_the_synthetic_ground_truth(sequence, tmp_path):
+    trainer = _trainer()
+    with pytest.raises(SystemExit, match="--oracle needs the ground truth"):
+        _run(trainer, sequence, tmp_path, 1, "--oracle", "pose")
