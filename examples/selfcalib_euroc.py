@@ -606,6 +606,9 @@ def train(argv=None) -> dict:
     except ImportError:  # the progress bar is a convenience
         tqdm = None
     status, last_loss = "finished", math.nan
+    step_times: list[float] = []  # when each step of this process ended
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
     for epoch in range(first_epoch, args.epochs):
         # Every random choice of an epoch follows from (seed, epoch): resuming is exact.
         generator = torch.Generator().manual_seed(args.seed * 100_003 + epoch)
@@ -667,7 +670,8 @@ def train(argv=None) -> dict:
                 break
             optimiser.step()
             step += 1
-            last_loss = loss.item()
+            last_loss = loss.item()  # waits for the device, so the step times below are true
+            step_times.append(time.perf_counter())
             losses.append(last_loss)
             if hasattr(bar, "set_postfix_str"):
                 shown = describe(camera_set[names[0]].camera())
@@ -722,6 +726,16 @@ def train(argv=None) -> dict:
         "steps": step,
         "final_loss": last_loss,
         "wall_time_s": time.time() - start_time,
+        # Steps per second after the first step (which pays for allocation and kernel choice),
+        # between epochs' bookkeeping included.
+        "steps_per_second": (
+            (len(step_times) - 1) / (step_times[-1] - step_times[0])
+            if len(step_times) > 1
+            else None
+        ),
+        "peak_gpu_memory_bytes": (
+            torch.cuda.max_memory_allocated(device) if device.type == "cuda" else None
+        ),
         "sequences": {},
     }
     for sequence in sequences:
