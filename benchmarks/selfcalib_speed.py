@@ -16,7 +16,6 @@ first step of each device (allocation, kernel selection) is left out of the rate
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import sys
@@ -24,17 +23,10 @@ import tempfile
 
 import torch
 
-HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from selfcalib_synthetic import load_trainer  # noqa: E402
+
 PAPER = ["--preset", "paper", "--model", "ds", "--size", "384x256", "--batch-size", "16"]
-
-
-def _trainer():
-    path = os.path.join(HERE, os.pardir, "examples", "selfcalib_euroc.py")
-    spec = importlib.util.spec_from_file_location("selfcalib_euroc", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look themselves up there
-    spec.loader.exec_module(module)
-    return module
 
 
 def main(argv=None) -> list[dict]:
@@ -46,7 +38,7 @@ def main(argv=None) -> list[dict]:
     args, passthrough = parser.parse_known_args(argv)
     if args.steps < 2:
         parser.error("--steps must be at least 2: the first step is not timed")
-    trainer = _trainer()
+    trainer = load_trainer()
     rows = []
     for device in args.devices.split(","):
         if device.startswith("cuda") and not torch.cuda.is_available():

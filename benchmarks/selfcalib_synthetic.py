@@ -29,7 +29,8 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 DEFAULTS = ["--preset", "cpu", "--quiet"]
 
 
-def _trainer():
+def load_trainer():
+    """examples/selfcalib_euroc.py as a module (it is a script, not part of the package)."""
     path = os.path.join(HERE, os.pardir, "examples", "selfcalib_euroc.py")
     spec = importlib.util.spec_from_file_location("selfcalib_euroc", path)
     module = importlib.util.module_from_spec(spec)
@@ -43,7 +44,7 @@ def main(argv=None) -> list[dict]:
     parser.add_argument("--models", default="ucm,eucm,ds")
     parser.add_argument("--out", default="runs/selfcalib_synthetic")
     args, passthrough = parser.parse_known_args(argv)
-    trainer = _trainer()
+    trainer = load_trainer()
     rows = []
     for model in args.models.split(","):
         out = os.path.join(args.out, model)
