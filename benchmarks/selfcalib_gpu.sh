@@ -10,8 +10,10 @@
 #
 # Everything printed is also written under OUT (gpu.txt, speed.txt, accuracy.txt and the
 # trainer's outputs in OUT/synthetic/ds). Environment: PYTHON (python), DEVICE (cuda),
-# STEPS (31 timed steps + 1), BUDGET_S (300), EXTRA (more trainer flags for both parts; a dry
-# run on a CPU: DEVICE=cpu STEPS=3 BUDGET_S=20 EXTRA="--size 96x64 --batch-size 2 --width 8").
+# STEPS (31, of which 30 are timed; the CPU row takes 3), BUDGET_S (300), EXTRA (more trainer
+# flags for both parts). A dry run on a CPU:
+#     DEVICE=cpu STEPS=3 BUDGET_S=20 EXTRA="--size 96x64 --batch-size 2 --width 8" \
+#         bash benchmarks/selfcalib_gpu.sh /tmp/gpu_dry
 set -euo pipefail
 out="${1:-runs/gpu}"
 python="${PYTHON:-python}"
@@ -23,12 +25,10 @@ mkdir -p "$out"
 if command -v nvidia-smi > /dev/null; then
     nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv | tee "$out/gpu.txt"
 fi
-"$python" benchmarks/selfcalib_speed.py --devices "$device" --steps "$steps" "${extra[@]}" \
-    | tee "$out/speed.txt"
-if [ "$device" != cpu ]; then
-    "$python" benchmarks/selfcalib_speed.py --devices cpu --steps 3 "${extra[@]}" \
-        | tee -a "$out/speed.txt"
-fi
+devices="$device"
+[ "$device" = cpu ] || devices="$device,cpu"
+"$python" benchmarks/selfcalib_speed.py --devices "$devices" --steps "$steps" --cpu-steps 3 \
+    "${extra[@]}" | tee "$out/speed.txt"
 # The CPU preset's sequence and learning rates (the published CPU table's), at the paper's
 # size, batch and width: 12 epochs, StepLR every 4, as many steps as the budget allows.
 rate=$(grep '^{' "$out/speed.txt" | head -1 \

@@ -34,10 +34,12 @@ def main(argv=None) -> list[dict]:
     default = "cpu,cuda" if torch.cuda.is_available() else "cpu"
     parser.add_argument("--devices", default=default, help=f"comma-separated (default {default})")
     parser.add_argument("--steps", type=int, default=6, help="steps per device (default 6)")
+    parser.add_argument("--cpu-steps", type=int, help="steps on the cpu (default: --steps)")
     parser.add_argument("--frames", type=int, default=40, help="synthetic frames to render")
     args, passthrough = parser.parse_known_args(argv)
-    if args.steps < 2:
-        parser.error("--steps must be at least 2: the first step is not timed")
+    cpu_steps = args.cpu_steps or args.steps
+    if min(args.steps, cpu_steps) < 2:
+        parser.error("--steps and --cpu-steps must be at least 2: the first step is not timed")
     trainer = load_trainer()
     rows = []
     for device in args.devices.split(","):
@@ -46,7 +48,8 @@ def main(argv=None) -> list[dict]:
         with tempfile.TemporaryDirectory() as out:
             report = trainer.train(
                 PAPER
-                + ["--epochs", "1", "--steps-per-epoch", str(args.steps)]
+                + ["--epochs", "1"]
+                + ["--steps-per-epoch", str(cpu_steps if device == "cpu" else args.steps)]
                 + ["--frames", str(args.frames), "--quiet"]
                 + passthrough
                 + ["--device", device, "--out", out]
