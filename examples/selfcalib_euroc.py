@@ -269,17 +269,21 @@ def compute_loss(
     next frame) replace the networks' outputs when given (``--oracle``).
     """
     target = frames[:, 1]
-    # With the true depth, one scale and no smoothness: every scale would see the same depth.
-    disparities = depth_net(net_input[:, 1]) if depth is None else [None]
+    if depth is None:
+        disparities = depth_net(net_input[:, 1])
+        # (range at full resolution, the scale's own disparity for the smoothness term)
+        scales = [
+            (disparity_to_depth(F.interpolate(d, size=target.shape[-2:], mode="bilinear")), d)
+            for d in disparities
+        ]
+    else:
+        scales = [(depth, None)]  # the true depth: one scale, nothing to smooth
     if poses is None:
         poses = [pose_net(net_input[:, 1], net_input[:, k]) for k in (0, 2)]
     identity = torch.cat([photometric(frames[:, k], target) for k in (0, 2)], 1)
     identity = identity + 1e-5 * torch.randn_like(identity)
     total = 0.0
-    for scale, disparity in enumerate(disparities):
-        if disparity is not None:
-            disparity = F.interpolate(disparity, size=target.shape[-2:], mode="bilinear")
-        ranges = disparity_to_depth(disparity) if disparity is not None else depth
+    for scale, (ranges, disparity) in enumerate(scales):
         losses = []
         for k, T in zip((0, 2), poses, strict=True):
             warped, valid = synthesize(frames[:, k], ranges, T, cameras, cameras, kind="range")
@@ -291,11 +295,9 @@ def compute_loss(
         photo = (best * mask).sum() / mask.sum().clamp(min=1)
         total = total + photo
         if disparity is not None:
-            smooth = smoothness(
-                disparities[scale], F.interpolate(target, disparities[scale].shape[-2:])
-            )
+            smooth = smoothness(disparity, F.interpolate(target, disparity.shape[-2:]))
             total = total + smoothness_weight / 2**scale * smooth
-    return total / len(disparities)
+    return total / len(scales)
 
 
 # ---------------------------------------------------------------------------------------------
