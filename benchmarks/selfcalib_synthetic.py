@@ -30,11 +30,12 @@ DEFAULTS = ["--preset", "cpu", "--quiet"]
 
 
 def load_trainer():
-    """examples/selfcalib_euroc.py as a module (it is a script, not part of the package)."""
+    """examples/selfcalib_euroc.py as a module (a script, not part of unicam; it puts its own
+    package, examples/selfcalib/, on sys.path)."""
     path = os.path.join(HERE, os.pardir, "examples", "selfcalib_euroc.py")
     spec = importlib.util.spec_from_file_location("selfcalib_euroc", path)
     module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module  # its dataclasses look themselves up there
+    sys.modules[spec.name] = module
     spec.loader.exec_module(module)
     return module
 

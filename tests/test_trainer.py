@@ -93,7 +93,7 @@ def test_non_finite_loss_stops_and_keeps_the_checkpoint(sequence, tmp_path, monk
         loss = real(*args)
         return loss * math.nan if calls["n"] == 11 else loss
 
-    monkeypatch.setattr(trainer, "compute_loss", poisoned)
+    monkeypatch.setattr(trainer.loop, "compute_loss", poisoned)  # where the loop looks it up
     with pytest.raises(SystemExit, match="non-finite loss"):
         _run(trainer, sequence, tmp_path, 3)
     state = torch.load(tmp_path / "checkpoint.pt", weights_only=False)

@@ -1,0 +1,103 @@
+"""The command line: flags and presets."""
+
+from __future__ import annotations
+
+import argparse
+
+DESCRIPTION = (
+    "Self-calibration from raw video: learn a camera's intrinsics with depth and pose networks."
+)
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"size must be WxH, for example 384x256; got {text!r}"
+        ) from None
+    if width < 32 or height < 32:
+        raise argparse.ArgumentTypeError(f"size must be at least 32x32, got {text!r}")
+    return width, height
+
+
+# ``--preset cpu``: the synthetic run sized for 2 CPU cores and about 10 minutes (the README's
+# main job and benchmarks/selfcalib_synthetic.py). Flags given explicitly still win.
+PRESETS = {
+    "paper": {},
+    "cpu": {
+        "size": (128, 96),
+        "frames": 100,
+        "epochs": 12,
+        "steps_per_epoch": 100,
+        "batch_size": 4,
+        "width": 16,
+        "lr": 5e-4,
+        "lr_intrinsics": 2e-2,
+        "lr_step": 4,
+        "rotation": 0.06,
+        "translation": 0.05,
+    },
+}
+
+
+def arguments(argv=None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=DESCRIPTION)
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default="paper",
+        help="defaults for every other flag: the paper's (384x256, batch 16, 50 epochs) or "
+        "'cpu' (a small synthetic run for 2 CPU cores, about 10 minutes)",
+    )
+    p.add_argument("--model", choices=["pinhole", "ucm", "eucm", "ds"], default="ds")
+    p.add_argument("--data", action="append", default=[], help="sequence folder (repeatable)")
+    p.add_argument("--size", type=parse_size, default=(384, 256), help="training WxH")
+    p.add_argument("--epochs", type=int, default=50)
+    p.add_argument("--batch-size", type=int, default=16)
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="runs/selfcalib")
+    p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    p.add_argument("--init", help="start from a prior calibration (frozen for the warm-up)")
+    p.add_argument("--reference", help="calibration to score against (synthetic: its truth)")
+    p.add_argument("--lr", type=float, default=2e-4, help="networks' learning rate")
+    p.add_argument("--lr-intrinsics", type=float, default=1e-3)
+    p.add_argument("--lr-step", type=int, default=30, help="StepLR step, epochs (gamma 0.5)")
+    p.add_argument(
+        "--warmup-epochs",
+        type=int,
+        default=None,
+        help="epochs with frozen intrinsics (default 1 with --init, else 0)",
+    )
+    p.add_argument("--steps-per-epoch", type=int, default=0, help="0: one pass over the data")
+    p.add_argument("--width", type=int, default=32, help="network width")
+    p.add_argument("--smoothness", type=float, default=1e-3, help="edge-aware smoothness weight")
+    p.add_argument("--frames", type=int, default=200, help="frames of the synthetic sequence")
+    p.add_argument(
+        "--rotation", type=float, default=0.035, help="synthetic: rotation per frame, radians"
+    )
+    p.add_argument(
+        "--translation", type=float, default=0.03, help="synthetic: translation per frame, m"
+    )
+    p.add_argument("--max-frames", type=int, default=None, help="read at most this many")
+    p.add_argument("--init-alpha", type=float, default=None, help="override the initial alpha")
+    p.add_argument("--no-flip", action="store_true")
+    p.add_argument(
+        "--square-at-training-size",
+        action="store_true",
+        help="size-based guess with square pixels at the training size (the old guess) "
+        "instead of in the original frames",
+    )
+    p.add_argument(
+        "--oracle",
+        action="append",
+        choices=["depth", "pose"],
+        default=[],
+        help="diagnostic, synthetic sequence only: feed the true depth or the true poses in "
+        "place of the network's (repeatable)",
+    )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    preset, _ = p.parse_known_args(argv)
+    p.set_defaults(**PRESETS[preset.preset])
+    return p.parse_args(argv)

@@ -1,0 +1,97 @@
+"""The depth and the pose network (plain torch, trained from scratch)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from unicam.convert import so3_exp
+
+MIN_DEPTH, MAX_DEPTH = 0.1, 100.0
+
+
+def conv(cin: int, cout: int, stride: int = 1, norm: bool = False) -> nn.Sequential:
+    """3 x 3 convolution, reflection padded, ELU; batch-normalised in the encoders, which train
+    from scratch here (monodepth2's start from a pretrained, batch-normalised ResNet)."""
+    layers = [nn.ReflectionPad2d(1), nn.Conv2d(cin, cout, 3, stride, bias=not norm)]
+    if norm:
+        layers.append(nn.BatchNorm2d(cout))
+    return nn.Sequential(*layers, nn.ELU(inplace=True))
+
+
+class DepthNet(nn.Module):
+    """A U-Net: five stride-2 stages down, four disparity outputs (sigmoid) on the way up."""
+
+    def __init__(self, width: int = 32) -> None:
+        super().__init__()
+        channels = [width // 2, width, 2 * width, 4 * width, 8 * width]
+        self.encoder = nn.ModuleList()
+        cin = 3
+        for c in channels:
+            self.encoder.append(nn.Sequential(conv(cin, c, 2, norm=True), conv(c, c, norm=True)))
+            cin = c
+        self.up = nn.ModuleList()
+        self.fuse = nn.ModuleList()
+        self.heads = nn.ModuleDict()
+        decoder = [c // 2 for c in channels]
+        for level in range(4, -1, -1):
+            cout = max(decoder[level], 8)
+            self.up.append(conv(cin, cout))
+            skip = channels[level - 1] if level > 0 else 0
+            self.fuse.append(conv(cout + skip, cout))
+            if level < 4:
+                self.heads[str(level)] = nn.Conv2d(cout, 1, 3, padding=1, padding_mode="reflect")
+            cin = cout
+
+    def forward(self, image: Tensor) -> list[Tensor]:
+        features, x = [], image - 0.45
+        for stage in self.encoder:
+            x = stage(x)
+            features.append(x)
+        x = features[-1]
+        outputs = {}
+        for index, level in enumerate(range(4, -1, -1)):
+            x = F.interpolate(self.up[index](x), scale_factor=2.0, mode="nearest")
+            if level > 0:
+                skip = features[level - 1]
+                x = F.interpolate(x, size=skip.shape[-2:], mode="nearest")
+                x = torch.cat((x, skip), 1)
+            else:
+                x = F.interpolate(x, size=image.shape[-2:], mode="nearest")
+            x = self.fuse[index](x)
+            if str(level) in self.heads:
+                outputs[level] = torch.sigmoid(self.heads[str(level)](x))
+        return [outputs[level] for level in range(4)]  # full resolution first
+
+
+class PoseNet(nn.Module):
+    """Two frames in, ``T_src_tgt`` out: axis-angle and translation, both scaled by 0.01."""
+
+    def __init__(self, width: int = 32) -> None:
+        super().__init__()
+        channels = [width // 2, width, 2 * width, 4 * width, 8 * width]
+        layers, cin = [], 6
+        for c in channels:
+            layers += [
+                nn.Conv2d(cin, c, 3, 2, 1, bias=False),
+                nn.BatchNorm2d(c),
+                nn.ReLU(inplace=True),
+            ]
+            cin = c
+        self.features = nn.Sequential(*layers)
+        self.head = nn.Conv2d(cin, 6, 1)
+
+    def forward(self, target: Tensor, source: Tensor) -> Tensor:
+        x = self.features(torch.cat((target, source), 1) - 0.45)
+        motion = 0.01 * self.head(x).mean((-1, -2))
+        T = torch.eye(4, dtype=motion.dtype, device=motion.device).repeat(len(motion), 1, 1)
+        T = T.clone()
+        T[:, :3, :3] = so3_exp(motion[:, :3])
+        T[:, :3, 3] = motion[:, 3:]
+        return T
+
+
+def disparity_to_depth(disparity: Tensor) -> Tensor:
+    low, high = 1 / MAX_DEPTH, 1 / MIN_DEPTH
+    return 1 / (low + (high - low) * disparity)
