@@ -6,7 +6,8 @@ trainer, each in a fresh process started from a scratch working directory (so th
 is also checked to work from anywhere), and either writes what they produced as the reference
 or compares a new run with it: report.json (all but the timings), intrinsics.csv,
 calibration.json and every tensor and value of the final checkpoint (networks, cameras,
-optimiser, scheduler, history), all exactly.
+optimiser, scheduler, history), all exactly. Fields the trainer gained since the reference was
+written are listed, not compared; fields it lost are differences.
 
     python benchmarks/trainer_regression.py --write runs/regression    # before a change
     python benchmarks/trainer_regression.py --check runs/regression    # after it
@@ -116,8 +117,10 @@ def _compare(a, b, where: str, problems: list[str]) -> None:
                 detail = f" (largest difference {(a.double() - b.double()).abs().max().item():.3g})"
             problems.append(f"{where}: tensors differ{detail}")
     elif isinstance(a, dict) and isinstance(b, dict):
-        if set(a) != set(b):
-            problems.append(f"{where}: keys differ: {sorted(set(a) ^ set(b), key=str)}")
+        if set(a) - set(b):
+            problems.append(f"{where}: missing keys {sorted(set(a) - set(b), key=str)}")
+        if set(b) - set(a):  # a field added since the reference: reported, not a difference
+            print(f"  {where}: new keys {sorted(set(b) - set(a), key=str)} (not compared)")
         for key in set(a) & set(b):
             _compare(a[key], b[key], f"{where}.{key}", problems)
     elif isinstance(a, list | tuple) and isinstance(b, list | tuple):
