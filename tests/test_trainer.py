@@ -4,6 +4,7 @@ import importlib.util
 import json
 import math
 import os
+import subprocess
 import sys
 
 import pytest
@@ -25,6 +26,16 @@ def _trainer():
     sys.modules.setdefault("selfcalib_euroc", module)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """The trainer on one thread: on 2 cores shared with other work, two OpenMP threads wait on
+    each other (measured under a load of 12: 170 s for a 6-step run that takes 8 s on one)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
 
 
 @pytest.fixture(scope="module")
@@ -152,3 +163,130 @@ def test_oracle_needs_the_synthetic_ground_truth(sequence, tmp_path):
     trainer = _trainer()
     with pytest.raises(SystemExit, match="--oracle needs the ground truth"):
         _run(trainer, sequence, tmp_path, 1, "--oracle", "pose")
+
+
+# ---------------------------------------------------------------------------------------------
+# several processes (torchrun, gloo on the CPU)
+
+
+@pytest.fixture(scope="module")
+def second_sequence(tmp_path_factory):
+    """Another camera (UCM, another focal length, principal point and alpha) and motion."""
+    from unicam import UCM
+
+    root = tmp_path_factory.mktemp("data") / "V1_synthetic"
+    camera = UCM(44.0, 45.0, 32.5, 24.0, 0.55, size=(64, 48))
+    write_euroc(render_sequence(camera, frames=10, seed=1, supersample=2), root)
+    return str(root)
+
+
+def _two_sequences(sequence, second_sequence, out, epochs, *extra):
+    references = [os.path.join(s, "mav0", "cam0", "calibration.json") for s in (sequence, second_sequence)]  # fmt: skip
+    return [
+        "--model", "ucm", "--data", sequence, "--data", second_sequence,
+        "--reference", references[0], "--reference", references[1], "--size", "64x48",
+        "--epochs", str(epochs), "--steps-per-epoch", "3", "--batch-size", "4", "--width", "8",
+        "--lr", "1e-3", "--lr-intrinsics", "2e-2", "--out", str(out), "--quiet", *extra,
+    ]  # fmt: skip
+
+
+def _torchrun(nproc: int, argv: list[str], cwd) -> None:
+    # One thread a process: two processes share the two cores of the development machine.
+    env = dict(os.environ, OMP_NUM_THREADS="1", PYTHONHASHSEED="0", MPLBACKEND="Agg")
+    command = [
+        sys.executable, "-m", "torch.distributed.run", "--standalone",
+        "--nproc_per_node", str(nproc), os.path.join(ROOT, "examples", "selfcalib_euroc.py"),
+        *argv,
+    ]  # fmt: skip
+    result = subprocess.run(command, cwd=cwd, env=env, capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout[-2000:] + result.stderr[-4000:]
+
+
+def _assert_same_history(a: list[dict], b: list[dict]) -> None:
+    """Two runs that saw the same global batches: per epoch and sequence the same loss, learned
+    parameters and mapping error up to float rounding (sums in another order). Measured: batch
+    norm over each process's share instead of the global batch moves the loss by 1 % and
+    the camera by 0.2 px."""
+    assert [(r["epoch"], r["sequence"]) for r in a] == [(r["epoch"], r["sequence"]) for r in b]
+    for x, y in zip(a, b, strict=True):
+        assert y["loss"] == pytest.approx(x["loss"], rel=1e-4)
+        for name in ("fx", "fy", "cx", "cy", "alpha"):
+            assert y[name] == pytest.approx(x[name], rel=1e-4, abs=1e-4), (x["epoch"], name)
+        assert y["mapping_error_px"] == pytest.approx(x["mapping_error_px"], abs=1e-3)
+
+
+def test_two_processes_train_as_one_and_resume_on_one(sequence, second_sequence, tmp_path):
+    """torchrun with 2 processes (batch 2 each) against 1 process with the same global batch of
+    4, on two sequences with a camera each; then the 2-process checkpoint resumed on 1."""
+    trainer = _trainer()
+    one, two = tmp_path / "one", tmp_path / "two"
+    trainer.train(_two_sequences(sequence, second_sequence, one, 2))
+    _torchrun(2, _two_sequences(sequence, second_sequence, two, 1), tmp_path)
+
+    state = torch.load(two / "checkpoint.pt", weights_only=False)
+    with open(two / "report.json") as file:
+        report = json.load(file)
+    assert report["world_size"] == 2 and report["backend"] == "gloo"
+    assert (report["global_batch"], report["per_rank_batch"]) == (4, 2)
+    # Every process ended with bit for bit the same networks, cameras and optimiser state.
+    assert len(report["state_digests"]) == 2 and len(set(report["state_digests"])) == 1
+    assert state["world_size"] == 2 and state["step"] == 3
+    reference = torch.load(one / "checkpoint.pt", weights_only=False)
+    _assert_same_history(reference["history"][:2], state["history"])
+    # One camera per sequence, each scored against its own reference.
+    entries = report["sequences"]
+    assert set(entries) == {"MH_synthetic", "V1_synthetic"}
+    assert entries["MH_synthetic"]["reference"]["fx"] != entries["V1_synthetic"]["reference"]["fx"]
+    assert entries["MH_synthetic"]["parameters"] != entries["V1_synthetic"]["parameters"]
+
+    # The 2-process checkpoint continued on 1 process: as if one process had run throughout.
+    resumed = trainer.train(_two_sequences(sequence, second_sequence, two, 2, "--resume"))
+    assert resumed["world_size"] == 1 and resumed["steps"] == 6
+    state = torch.load(two / "checkpoint.pt", weights_only=False)
+    _assert_same_history(reference["history"], state["history"])
+    for net in ("depth_net", "pose_net"):
+        for key, value in reference[net].items():
+            if value.is_floating_point():
+                assert torch.allclose(value, state[net][key], rtol=1e-3, atol=2e-3), (net, key)
+
+
+def test_global_batches_do_not_depend_on_the_number_of_processes():
+    """Each process's share of a step is its slice of the global batch (samples, flips and
+    jitter alike): the shares are disjoint and together are what one process draws."""
+    trainer = _trainer()
+    samples = [(0, t) for t in range(1, 9)] + [(1, t) for t in range(1, 5)]  # 8 and 4 targets
+    for weighting in ("frames", "even"):
+        one = trainer.data.GlobalBatches(samples, 4, seed=3, weighting=weighting)
+        shares = [
+            trainer.data.GlobalBatches(samples, 4, 3, weighting=weighting, rank=r, world_size=2)
+            for r in range(2)
+        ]
+        for sampler in (one, *shares):
+            sampler.set_epoch(5)
+        epoch = []
+        for step in range(len(one) // 4):
+            chosen, flip, jitter = one.batch(step)
+            parts = [s.batch(step) for s in shares]
+            assert [x for p in parts for x in p[0]] == chosen
+            assert torch.equal(torch.cat([p[1] for p in parts]), flip)
+            assert torch.equal(torch.cat([p[2] for p in parts]), jitter)
+            epoch += chosen
+        if weighting == "frames":  # every sample once an epoch
+            assert sorted(epoch) == sorted(samples)
+        else:  # each sequence as often as the longest has frames, the short one repeated
+            assert len(one) == 16 and sorted({s for s, _ in epoch}) == [0, 1]
+            assert sum(s == 1 for s, _ in epoch) == sum(s == 0 for s, _ in epoch) == 8
+            assert set(epoch) == set(samples)
+    with pytest.raises(SystemExit, match="multiple of the number of processes"):
+        trainer.data.GlobalBatches(samples, 3, 0, world_size=2)
+
+
+def test_reference_once_or_once_per_sequence(sequence, second_sequence, tmp_path):
+    trainer = _trainer()
+    calibration = os.path.join(sequence, "mav0", "cam0", "calibration.json")
+    args = trainer.arguments(
+        ["--data", sequence, "--data", second_sequence, "--size", "64x48"]
+        + ["--reference", calibration] * 3
+    )
+    with pytest.raises(SystemExit, match="once per --data"):
+        trainer.build_sequences(args)

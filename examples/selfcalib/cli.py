@@ -54,13 +54,25 @@ def arguments(argv=None) -> argparse.Namespace:
     p.add_argument("--data", action="append", default=[], help="sequence folder (repeatable)")
     p.add_argument("--size", type=parse_size, default=(384, 256), help="training WxH")
     p.add_argument("--epochs", type=int, default=50)
-    p.add_argument("--batch-size", type=int, default=16)
+    p.add_argument(
+        "--batch-size",
+        type=int,
+        default=16,
+        help="the global batch: samples per step over all processes (under torchrun each "
+        "process takes batch-size / nproc of them)",
+    )
     p.add_argument("--device", default="cpu")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/selfcalib")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
     p.add_argument("--init", help="start from a prior calibration (frozen for the warm-up)")
-    p.add_argument("--reference", help="calibration to score against (synthetic: its truth)")
+    p.add_argument(
+        "--reference",
+        action="append",
+        default=[],
+        help="calibration to score against (synthetic: its truth); once for every sequence, "
+        "or once per --data, in the same order",
+    )
     p.add_argument("--lr", type=float, default=2e-4, help="networks' learning rate")
     p.add_argument("--lr-intrinsics", type=float, default=1e-3)
     p.add_argument("--lr-step", type=int, default=30, help="StepLR step, epochs (gamma 0.5)")
@@ -96,6 +108,20 @@ def arguments(argv=None) -> argparse.Namespace:
         default=[],
         help="diagnostic, synthetic sequence only: feed the true depth or the true poses in "
         "place of the network's (repeatable)",
+    )
+    p.add_argument(
+        "--sequence-sampling",
+        choices=["frames", "even"],
+        default="frames",
+        help="with several --data: 'frames' draws every frame once an epoch (sequences in "
+        "proportion to their lengths), 'even' every sequence equally often (short ones repeat)",
+    )
+    p.add_argument(
+        "--batch-norm",
+        choices=["global", "local"],
+        default="global",
+        help="under torchrun: batch-norm statistics over the global batch (as one process "
+        "computes them) or over each process's share (DDP's default, no communication)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     preset, _ = p.parse_known_args(argv)

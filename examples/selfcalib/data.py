@@ -104,11 +104,28 @@ def synthetic_sequence(
     )
 
 
+def _references(args) -> list[CameraModel | None]:
+    """One reference camera (or None) per sequence: ``--reference`` once for all, or once per
+    ``--data``."""
+    count = max(len(args.data), 1)
+    if len(args.reference) not in (0, 1, count):
+        raise SystemExit(
+            f"--reference given {len(args.reference)} times; give it once (for every "
+            f"sequence) or once per --data ({count})"
+        )
+    references = []
+    for path in args.reference:
+        camera = unicam.io.load(path)
+        references.append(camera[0] if isinstance(camera, list) else camera)
+    if len(references) <= 1:
+        return (references or [None]) * count
+    return references
+
+
 def build_sequences(args) -> list[Sequence]:
-    reference = unicam.io.load(args.reference) if args.reference else None
-    if isinstance(reference, list):
-        reference = reference[0]
+    references = _references(args)
     if not args.data:
+        reference = references[0]
         truth = reference if reference is not None else reference_camera(args.model, args.size)
         if truth.size is None:
             raise SystemExit("--reference: the calibration has no image size")
@@ -125,7 +142,92 @@ def build_sequences(args) -> list[Sequence]:
     if len(set(names)) != len(names):
         for index, sequence in enumerate(sequences):
             sequence.name = f"{index}_{sequence.name}"
-    if reference is not None:
-        for sequence in sequences:
+    for sequence, reference in zip(sequences, references, strict=True):
+        if reference is not None:
             sequence.truth = reference.resize(sequence.size)
     return sequences
+
+
+class GlobalBatches:
+    """The samples of every step, for every process: a distributed sampler whose order does not
+    depend on the number of processes.
+
+    ``samples`` are ``(sequence index, target frame)`` pairs. Each epoch's order is a
+    permutation drawn from a generator seeded by (seed, epoch) alone; step ``i`` takes the
+    global batch ``order[i B : (i + 1) B]`` (wrapping around), and the flips and colour jitter
+    of that global batch are drawn from the same generator, ``B`` at a time, in that order. A
+    process of rank ``r`` among ``W`` takes slots ``r B / W`` to ``(r + 1) B / W`` of each
+    global batch, with their flips and jitter: disjoint shares whose union is exactly what one
+    process with batch ``B`` would draw, so 2 processes of ``B / 2`` see the same data and
+    augmentations as 1 of ``B``, and a run resumed on another number of processes continues
+    with the same batches.
+
+    ``weighting``: ``"frames"`` (every sample once an epoch, so sequences in proportion to
+    their lengths) or ``"even"`` (every sequence equally often: each contributes as many samples
+    an epoch as the longest, its own repeated in fresh permutations).
+    """
+
+    def __init__(
+        self,
+        samples: list[tuple[int, int]],
+        batch_size: int,
+        seed: int,
+        flip: bool = True,
+        weighting: str = "frames",
+        rank: int = 0,
+        world_size: int = 1,
+    ) -> None:
+        if batch_size % world_size:
+            raise SystemExit(
+                f"--batch-size {batch_size} (the global batch) must be a multiple of the "
+                f"number of processes, {world_size}"
+            )
+        if weighting not in ("frames", "even"):
+            raise ValueError(f"weighting must be 'frames' or 'even', got {weighting!r}")
+        self.samples, self.batch_size, self.seed = samples, batch_size, seed
+        self.flip, self.weighting = flip, weighting
+        self.rank, self.world_size = rank, world_size
+        self.per_rank = batch_size // world_size
+        by_sequence: dict[int, list[int]] = {}
+        for index, (sequence, _) in enumerate(samples):
+            by_sequence.setdefault(sequence, []).append(index)
+        self._by_sequence = list(by_sequence.values())
+        self._longest = max(map(len, self._by_sequence))
+        self.generator: torch.Generator | None = None
+        self.order: Tensor | None = None
+
+    def __len__(self) -> int:
+        """Samples an epoch: all of them, or with ``"even"`` the longest sequence's times the
+        number of sequences."""
+        if self.weighting == "frames":
+            return len(self.samples)
+        return self._longest * len(self._by_sequence)
+
+    def set_epoch(self, epoch: int) -> None:
+        """Reseed for ``epoch``: every random choice of the epoch follows from (seed, epoch)."""
+        self.generator = torch.Generator().manual_seed(self.seed * 100_003 + epoch)
+        if self.weighting == "frames":
+            self.order = torch.randperm(len(self.samples), generator=self.generator)
+            return
+        longest, pool = self._longest, []
+        for indices in self._by_sequence:
+            repeats = -(-longest // len(indices))
+            drawn = torch.cat(
+                [torch.randperm(len(indices), generator=self.generator) for _ in range(repeats)]
+            )[:longest]
+            pool.append(torch.tensor(indices)[drawn])
+        pool = torch.cat(pool)
+        self.order = pool[torch.randperm(len(pool), generator=self.generator)]
+
+    def batch(self, index: int) -> tuple[list[tuple[int, int]], Tensor, Tensor]:
+        """Step ``index``'s share of this process: its samples, flips ``(b,)`` bool and colour
+        jitter ``(b, 2)`` in [0, 1) (brightness, contrast), ``b = B / W``. Steps must be taken
+        in order within an epoch (the flips and jitter are drawn as they come)."""
+        B, n = self.batch_size, len(self.order)
+        chosen = [self.samples[int(self.order[(index * B + j) % n])] for j in range(B)]
+        flip = torch.zeros(B, dtype=torch.bool)
+        if self.flip:
+            flip = torch.rand(B, generator=self.generator) < 0.5
+        jitter = torch.rand(B, 2, generator=self.generator)
+        share = slice(self.rank * self.per_rank, (self.rank + 1) * self.per_rank)
+        return chosen[share], flip[share], jitter[share]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 import math
 import os
 import random
@@ -9,13 +10,48 @@ import sys
 import time
 
 import torch
+from torch import nn
 
+from . import distributed
 from . import report as reporting
 from .cameras import build_cameras, original
 from .cli import arguments
-from .data import build_sequences
+from .data import GlobalBatches, build_sequences
 from .loss import compute_loss, oracle
 from .networks import DepthNet, PoseNet
+
+
+class Networks(nn.Module):
+    """The depth and the pose network as one module whose forward is the loss, so that DDP
+    wraps one forward and one backward a step (the pose network runs twice in it)."""
+
+    def __init__(self, depth_net: nn.Module, pose_net: nn.Module, world) -> None:
+        super().__init__()
+        self.depth_net, self.pose_net, self.world = depth_net, pose_net, world
+
+    def forward(self, cameras, frames, net_input, smoothness_weight, depth, poses, noise):
+        return compute_loss(
+            self.depth_net,
+            self.pose_net,
+            cameras,
+            frames,
+            net_input,
+            smoothness_weight,
+            depth,
+            poses,
+            noise,
+            self.world,
+        )
+
+
+def _buffer_sync(enabled: bool) -> dict:
+    """DDP's option to broadcast rank 0's buffers before every forward. Global batch norm gives
+    every process the same statistics, so they need none; with --batch-norm local they differ
+    and rank 0's win. (Newer torch names the option forward_sync_buffers and warns on the old
+    name, which older releases alone know.)"""
+    options = inspect.signature(nn.parallel.DistributedDataParallel).parameters
+    name = "forward_sync_buffers" if "forward_sync_buffers" in options else "broadcast_buffers"
+    return {name: enabled}
 
 
 def save_checkpoint(path: str, state: dict) -> None:
@@ -25,18 +61,35 @@ def save_checkpoint(path: str, state: dict) -> None:
 
 
 def train(argv=None) -> dict:
+    """Train as ``argv`` says (``sys.argv`` if None); the report (report.json's content).
+
+    Started by torchrun it is one of the run's processes (see ``distributed``): each takes its
+    share of every global batch, and only rank 0 writes and prints.
+    """
     args = arguments(argv)
+    world, device = distributed.setup(args.device)
+    try:
+        return _train(args, world, device)
+    finally:
+        distributed.teardown(world)
+
+
+def _train(args, world: distributed.World, device: torch.device) -> dict:
     start_time = time.time()
     torch.manual_seed(args.seed)
     random.seed(args.seed)
-    device = torch.device(args.device)
-    os.makedirs(args.out, exist_ok=True)
+    if world.main:
+        os.makedirs(args.out, exist_ok=True)
+    quiet = args.quiet or not world.main
     checkpoint_path = os.path.join(args.out, "checkpoint.pt")
 
     sequences = build_sequences(args)
     camera_set = build_cameras(args, sequences).to(device)
     depth_net = DepthNet(args.width).to(device)
     pose_net = PoseNet(args.width).to(device)
+    if args.batch_norm == "global":
+        distributed.global_batch_norm(depth_net, world)
+        distributed.global_batch_norm(pose_net, world)
     optimiser = torch.optim.Adam(
         [
             {"params": list(depth_net.parameters()) + list(pose_net.parameters()), "lr": args.lr},
@@ -47,9 +100,18 @@ def train(argv=None) -> dict:
     history: list[dict] = []
     first_epoch, step = 0, 0
     if args.resume:
-        if not os.path.isfile(checkpoint_path):
+        # Rank 0 reads the checkpoint it wrote (the other nodes of a multi-node run need not
+        # see OUT) and hands it to the others; any number of processes may continue it.
+        missing = world.broadcast(world.main and not os.path.isfile(checkpoint_path))
+        if missing:
             raise SystemExit(f"--resume: no checkpoint at {checkpoint_path}")
-        state = torch.load(checkpoint_path, map_location=device, weights_only=False)
+        if not world.distributed:
+            state = torch.load(checkpoint_path, map_location=device, weights_only=False)
+        else:
+            state = None
+            if world.main:
+                state = torch.load(checkpoint_path, map_location="cpu", weights_only=False)
+            state = world.broadcast(state)
         depth_net.load_state_dict(state["depth_net"])
         pose_net.load_state_dict(state["pose_net"])
         camera_set.load_state_dict(state["cameras"])
@@ -61,11 +123,46 @@ def train(argv=None) -> dict:
     if args.oracle and any(s.depth is None or s.poses is None for s in sequences):
         raise SystemExit("--oracle needs the ground truth of the synthetic sequence (no --data)")
     samples = [(i, t) for i, s in enumerate(sequences) for t in range(1, len(s.frames) - 1)]
-    per_epoch = args.steps_per_epoch or max(1, len(samples) // args.batch_size)
+    sampler = GlobalBatches(
+        samples,
+        args.batch_size,
+        args.seed,
+        flip=not args.no_flip,
+        weighting=args.sequence_sampling,
+        rank=world.rank,
+        world_size=world.size,
+    )
+    per_epoch = args.steps_per_epoch or max(1, len(sampler) // args.batch_size)
     names = [s.name for s in sequences]
     truths = reporting.truths(sequences, args.model)
 
+    networks: nn.Module = Networks(depth_net, pose_net, world)
+    if world.distributed:
+        # The cameras stay outside DDP: which of them a step uses differs between processes
+        # and they freeze for a warm-up, neither of which DDP's fixed set of parameters
+        # allows; distributed.average_gradients reduces them. A network an oracle replaces
+        # takes no gradient, which DDP must be told.
+        networks = nn.parallel.DistributedDataParallel(
+            networks,
+            device_ids=[device.index] if device.type == "cuda" else None,
+            find_unused_parameters=bool(args.oracle),
+            **_buffer_sync(args.batch_norm == "local"),
+        )
+    camera_parameters = list(camera_set.parameters())
+    noise_shape = (args.batch_size, 2, args.size[1], args.size[0])
+    share = slice(world.rank * sampler.per_rank, (world.rank + 1) * sampler.per_rank)
+
+    def digest() -> str:
+        return distributed.state_digest(
+            depth_net.state_dict(),
+            pose_net.state_dict(),
+            camera_set.state_dict(),
+            optimiser.state_dict(),
+        )
+
     def checkpoint(epoch: int) -> None:
+        if not world.main:
+            return
         state = {
             "depth_net": depth_net.state_dict(),
             "pose_net": pose_net.state_dict(),
@@ -76,6 +173,7 @@ def train(argv=None) -> dict:
             "step": step,
             "history": history,
             "args": vars(args),
+            "world_size": world.size,
         }
         save_checkpoint(checkpoint_path, state)
 
@@ -90,55 +188,53 @@ def train(argv=None) -> dict:
     if device.type == "cuda":
         torch.cuda.reset_peak_memory_stats(device)
     for epoch in range(first_epoch, args.epochs):
-        # Every random choice of an epoch follows from (seed, epoch): resuming is exact.
-        generator = torch.Generator().manual_seed(args.seed * 100_003 + epoch)
+        # Every random choice of an epoch follows from (seed, epoch), on every process alike:
+        # resuming is exact, on any number of processes.
         torch.manual_seed(args.seed * 100_003 + epoch)
         warmup = args.warmup_epochs if args.warmup_epochs is not None else int(bool(args.init))
         frozen = epoch < warmup
         for name in camera_set:
             camera_set[name].freeze() if frozen else camera_set[name].unfreeze()
-        order = torch.randperm(len(samples), generator=generator)
+        sampler.set_epoch(epoch)
         bar = range(per_epoch)
-        if tqdm is not None and not args.quiet:
+        if tqdm is not None and not quiet:
             bar = tqdm(bar, desc=f"epoch {epoch + 1}/{args.epochs}", leave=False, file=sys.stdout)
         losses = []
         for index in bar:
-            chosen = [
-                samples[int(order[(index * args.batch_size + j) % len(samples)])]
-                for j in range(args.batch_size)
-            ]
+            chosen, flip, jitter = sampler.batch(index)
             batch = torch.stack([frames[i][t - 1 : t + 2] for i, t in chosen])
-            flip = torch.zeros(len(chosen), dtype=torch.bool)
-            if not args.no_flip:
-                flip = torch.rand(len(chosen), generator=generator) < 0.5
             flip = flip.to(device)
             batch = torch.where(flip[:, None, None, None, None], batch.flip(-1), batch)
             # Colour jitter for the networks' input only; the loss sees the real frames.
-            jitter = torch.rand(len(chosen), 2, generator=generator).to(device)
+            jitter = jitter.to(device)
             brightness = (0.8 + 0.4 * jitter[:, 0]).view(-1, 1, 1, 1, 1)
             contrast = (0.8 + 0.4 * jitter[:, 1]).view(-1, 1, 1, 1, 1)
             mean = batch.mean((1, 2, 3, 4), keepdim=True)
             net_input = ((batch - mean) * contrast + mean * brightness).clamp(0, 1)
             cameras = camera_set.batch([names[i] for i, _ in chosen], flip=flip)
             true_depth, true_poses = oracle(sequences, chosen, flip, args.oracle, device)
-            loss = compute_loss(
-                depth_net,
-                pose_net,
+            # The tie-breaking noise of the global batch, drawn whole on every process (the
+            # global generator is in step on all of them) and cut to this process's share.
+            noise = torch.randn(noise_shape, device=device)[share]
+            loss = networks(
                 cameras,
                 batch,
                 net_input,
                 args.smoothness,
                 true_depth,
                 true_poses,
+                noise,
             )
-            if not torch.isfinite(loss):
+            reported = world.mean(loss.detach())  # the global batch's loss, on every process
+            if not torch.isfinite(reported):
                 status = (
-                    f"stopped: non-finite loss ({loss.item()}) at epoch {epoch + 1}, step "
+                    f"stopped: non-finite loss ({reported.item()}) at epoch {epoch + 1}, step "
                     f"{step + 1}; the last good checkpoint ({checkpoint_path}) is kept"
                 )
                 break
             optimiser.zero_grad(set_to_none=True)
             loss.backward()
+            distributed.average_gradients(camera_parameters, world)
             grads = [
                 p.grad for g in optimiser.param_groups for p in g["params"] if p.grad is not None
             ]
@@ -150,7 +246,7 @@ def train(argv=None) -> dict:
                 break
             optimiser.step()
             step += 1
-            last_loss = loss.item()  # waits for the device, so the step times below are true
+            last_loss = reported.item()  # waits for the device: the step times below are true
             step_times.append(time.perf_counter())
             losses.append(last_loss)
             if hasattr(bar, "set_postfix_str"):
@@ -159,19 +255,35 @@ def train(argv=None) -> dict:
         if hasattr(bar, "close"):
             bar.close()
         if status != "finished":
-            print(status, file=sys.stderr)
+            if world.main:
+                print(status, file=sys.stderr)
             break
         scheduler.step()
-        learned = original(camera_set, sequences)
-        rows = reporting.epoch_rows(epoch + 1, losses, learned, sequences)
-        history.extend(rows)
-        if not args.quiet:
-            print(reporting.epoch_line(epoch + 1, args.epochs, rows, learned), flush=True)
-        checkpoint(epoch + 1)
-        reporting.write_history(args.out, history, names, truths)
+        if world.distributed:
+            # Identical by construction (same start, averaged gradients, global batch norm);
+            # checked, because rank 0's checkpoint stands for every process.
+            digests = world.gather(digest())
+            if len(set(digests)) != 1:
+                status = (
+                    f"stopped: the processes' networks, cameras or optimiser differ after "
+                    f"epoch {epoch + 1} (state digests {digests}); the last good checkpoint "
+                    f"({checkpoint_path}) is kept"
+                )
+                if world.main:
+                    print(status, file=sys.stderr)
+                break
+        if world.main:
+            learned = original(camera_set, sequences)
+            rows = reporting.epoch_rows(epoch + 1, losses, learned, sequences)
+            history.extend(rows)
+            if not quiet:
+                print(reporting.epoch_line(epoch + 1, args.epochs, rows, learned), flush=True)
+            checkpoint(epoch + 1)
+            reporting.write_history(args.out, history, names, truths)
 
+    digests = world.gather(digest())
     learned = original(camera_set, sequences)
-    if status == "finished":
+    if status == "finished" and world.main:
         reporting.write_calibration(args.out, learned, names)
     report = {
         "status": status,
@@ -191,10 +303,18 @@ def train(argv=None) -> dict:
         "peak_gpu_memory_bytes": (
             torch.cuda.max_memory_allocated(device) if device.type == "cuda" else None
         ),
-        "sequences": reporting.sequence_entries(learned, sequences),
+        "world_size": world.size,
+        "global_batch": args.batch_size,
+        "per_rank_batch": sampler.per_rank,
+        "backend": world.backend,
+        # Every process's SHA-256 of its networks, cameras and optimiser state at the end:
+        # all equal when the processes stayed in step.
+        "state_digests": digests,
+        "sequences": reporting.sequence_entries(learned, sequences) if world.main else {},
     }
-    reporting.write_report(args.out, report)
-    reporting.print_summary(report, learned)
+    if world.main:
+        reporting.write_report(args.out, report)
+        reporting.print_summary(report, learned)
     if status != "finished":
         raise SystemExit(status)
     return report

@@ -39,11 +39,19 @@ def compute_loss(
     smoothness_weight: float = 1e-3,
     depth: Tensor | None = None,
     poses: list[Tensor] | None = None,
+    noise: Tensor | None = None,
+    world=None,
 ):
     """frames, net_input: (B, 3 frames [previous, target, next], 3, H, W).
 
     ``depth`` (B, 1, H, W) range and ``poses`` (T_src_tgt (B, 4, 4) of the previous and the
-    next frame) replace the networks' outputs when given (``--oracle``).
+    next frame) replace the networks' outputs when given (``--oracle``). ``noise`` (B, 2, H, W)
+    standard normal breaks ties between the unwarped frames' loss and the warped ones' (drawn
+    here when not given). With ``world`` (a ``distributed.World`` of several processes, each
+    holding an equal share of the global batch) the photometric term is this process's sum
+    over the global batch's count of supervised pixels, times the number of processes: DDP
+    averages the processes' gradients, so they add up to the gradient of the mean over the
+    global batch, as on one process. The smoothness terms are means over equal shares already.
     """
     target = frames[:, 1]
     if depth is None:
@@ -58,7 +66,9 @@ def compute_loss(
     if poses is None:
         poses = [pose_net(net_input[:, 1], net_input[:, k]) for k in (0, 2)]
     identity = torch.cat([photometric(frames[:, k], target) for k in (0, 2)], 1)
-    identity = identity + 1e-5 * torch.randn_like(identity)
+    if noise is None:
+        noise = torch.randn_like(identity)
+    identity = identity + 1e-5 * noise
     total = 0.0
     for scale, (ranges, disparity) in enumerate(scales):
         losses = []
@@ -69,7 +79,11 @@ def compute_loss(
         combined = torch.cat((identity, torch.cat(losses, 1)), 1)
         best, index = combined.min(1, keepdim=True)
         mask = (index >= identity.shape[1]) & (best < 1e3)
-        photo = (best * mask).sum() / mask.sum().clamp(min=1)
+        if world is not None and world.distributed:
+            count = world.sum(mask.sum()).clamp(min=1) / world.size
+        else:
+            count = mask.sum().clamp(min=1)
+        photo = (best * mask).sum() / count
         total = total + photo
         if disparity is not None:
             smooth = smoothness(disparity, F.interpolate(target, disparity.shape[-2:]))

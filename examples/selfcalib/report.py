@@ -55,16 +55,16 @@ def epoch_rows(epoch: int, losses: list[float], learned: dict, sequences) -> lis
 
 
 def epoch_line(epoch: int, epochs: int, rows: list[dict], learned: dict) -> str:
-    """The line printed after an epoch (the last row's loss and mapping error)."""
-    row = rows[-1]
+    """The line printed after an epoch: loss, every sequence's camera and mapping error."""
+    scored = [r for r in rows if "mapping_error_px" in r]
+    if len(rows) == 1:
+        errors = [f"{r['mapping_error_px']:.3f} px" for r in scored]
+    else:
+        errors = [f"{r['sequence']} {r['mapping_error_px']:.3f} px" for r in scored]
     return (
-        f"epoch {epoch}/{epochs} loss {row['loss']:.4f} "
+        f"epoch {epoch}/{epochs} loss {rows[-1]['loss']:.4f} "
         + " | ".join(f"{n}: {describe(c)}" for n, c in learned.items())
-        + (
-            f" | mapping error {row['mapping_error_px']:.3f} px"
-            if "mapping_error_px" in row
-            else ""
-        )
+        + (f" | mapping error {', '.join(errors)}" if errors else "")
     )
 
 
