@@ -11,6 +11,7 @@ written are listed, not compared; fields it lost are differences.
 
     python benchmarks/trainer_regression.py --write runs/regression    # before a change
     python benchmarks/trainer_regression.py --check runs/regression    # after it
+    python benchmarks/trainer_regression.py --check runs/regression --torchrun  # 1 process
 
 A reference holds only for the machine, torch build, instruction set (ATEN_CPU_CAPABILITY) and
 thread count it was written with (recorded in its meta.json, checked before comparing): float
@@ -154,6 +155,11 @@ def main(argv=None) -> int:
     mode.add_argument("--check", metavar="DIR", help="compare with the reference in DIR")
     parser.add_argument("--configs", default=",".join(CONFIGS))
     parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument(
+        "--torchrun",
+        action="store_true",
+        help="run the new outputs under torchrun with one process (it must change nothing)",
+    )
     args = parser.parse_args(argv)
     names = args.configs.split(",")
     unknown = [n for n in names if n not in CONFIGS]
@@ -183,7 +189,14 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as scratch:
         for name in names:
             out = os.path.join(scratch, name)
-            run(name, out, os.path.join(scratch, "data"), args.threads, [])
+            launcher = ["-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "1"]
+            run(
+                name,
+                out,
+                os.path.join(scratch, "data"),
+                args.threads,
+                launcher if args.torchrun else [],
+            )
             problems: list[str] = []
             _compare(outputs(os.path.join(reference, name)), outputs(out), name, problems)
             if problems:
