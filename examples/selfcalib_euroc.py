@@ -24,8 +24,10 @@ OUT/report.json, OUT/intrinsics.csv and OUT/intrinsics.png (one row / curve per 
 OUT/checkpoint.pt (``--resume`` continues from it).
 
 The trainer's code is the package ``examples/selfcalib/`` beside this file (``cli``, ``data``,
-``cameras``, ``networks``, ``loss``, ``loop``, ``report``); this script is its entry point and
-re-exports the names its users import (``train``, ``arguments``, ``compute_loss``, ...).
+``cameras``, ``networks``, ``loss``, ``distributed``, ``loop``, ``report``); this script is its
+entry point and re-exports the names its users import (``train``, ``arguments``,
+``compute_loss``, ...). Under ``torchrun`` it is one process of a DistributedDataParallel run
+(docs/tutorials/selfcalib.md, "On several GPUs and several machines").
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ _HERE = os.path.dirname(os.path.abspath(__file__))
 if _HERE not in sys.path:
     sys.path.insert(0, _HERE)
 
-from selfcalib import cameras, cli, data, loop, loss, networks, report  # noqa: E402
+from selfcalib import cameras, cli, data, distributed, loop, loss, networks, report  # noqa: E402
 from selfcalib.cameras import build_cameras, original  # noqa: E402
 from selfcalib.cli import PRESETS, arguments, parse_size  # noqa: E402
 from selfcalib.data import Sequence, build_sequences, load_sequence, synthetic_sequence  # noqa: E402
@@ -51,9 +53,9 @@ from selfcalib.report import describe, score, write_history  # noqa: E402
 __all__ = [
     "PRESETS", "DepthNet", "PoseNet", "Sequence", "arguments", "build_cameras",
     "build_sequences", "cameras", "cli", "compute_loss", "data", "describe",
-    "disparity_to_depth", "load_sequence", "loop", "loss", "networks", "oracle", "original",
-    "parse_size", "photometric", "report", "score", "smoothness", "synthetic_sequence", "train",
-    "write_history",
+    "disparity_to_depth", "distributed", "load_sequence", "loop", "loss", "networks", "oracle",
+    "original", "parse_size", "photometric", "report", "score", "smoothness",
+    "synthetic_sequence", "train", "write_history",
 ]  # fmt: skip
 
 if __name__ == "__main__":

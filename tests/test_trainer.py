@@ -290,3 +290,30 @@ def test_reference_once_or_once_per_sequence(sequence, second_sequence, tmp_path
     )
     with pytest.raises(SystemExit, match="once per --data"):
         trainer.build_sequences(args)
+
+
+def test_bf16_runs_the_networks_in_bfloat16_and_the_geometry_in_float32(monkeypatch):
+    trainer = _trainer()
+    from unicam import UCM
+
+    torch.manual_seed(0)
+    depth_net, pose_net = trainer.DepthNet(8), trainer.PoseNet(8)
+    seen = {}
+    encoder_conv = depth_net.encoder[0][0][1]
+    encoder_conv.register_forward_hook(lambda m, i, o: seen.update(conv=o.dtype))  # -> None
+    real = trainer.loss.synthesize
+
+    def spy(image, ranges, T, source, target, **options):
+        seen.setdefault("warp", set()).update((ranges.dtype, T.dtype, source.params.dtype))
+        return real(image, ranges, T, source, target, **options)
+
+    monkeypatch.setattr(trainer.loss, "synthesize", spy)
+    camera = UCM(50.0, 49.0, 31.5, 23.5, 0.6, size=(64, 48)).to(torch.float32)
+    frames = torch.rand(2, 3, 3, 48, 64)
+    networks = trainer.loop.Networks(depth_net, pose_net, trainer.distributed.World(), bf16=True)
+    loss = networks(camera, frames, frames, 1e-3, None, None, torch.randn(2, 2, 48, 64))
+    loss.backward()
+    assert seen["conv"] == torch.bfloat16
+    assert seen["warp"] == {torch.float32}
+    assert loss.dtype == torch.float32 and torch.isfinite(loss)
+    assert all(torch.isfinite(p.grad).all() for p in depth_net.parameters() if p.grad is not None)

@@ -9,6 +9,8 @@ unicam, not part of it):
 - ``cameras``: the learnable intrinsics of each sequence and their initial guess.
 - ``networks``: the depth and the pose network.
 - ``loss``: the photometric loss, smoothness and the oracle's true depth and poses.
+- ``distributed``: several processes under torchrun (process group, global batch norm, the
+  cameras' gradients, the check that all processes agree).
 - ``loop``: the training loop, checkpoints and resuming.
 - ``report``: scores, the per-epoch history (CSV, plot), report.json and calibration files.
 """

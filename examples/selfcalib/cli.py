@@ -123,6 +123,12 @@ def arguments(argv=None) -> argparse.Namespace:
         help="under torchrun: batch-norm statistics over the global batch (as one process "
         "computes them) or over each process's share (DDP's default, no communication)",
     )
+    p.add_argument(
+        "--bf16",
+        action="store_true",
+        help="run the depth and pose networks under a bfloat16 autocast (for GPUs that have "
+        "it; the CPU runs it too, slowly); cameras, poses, warp and loss stay float32",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     preset, _ = p.parse_known_args(argv)
     p.set_defaults(**PRESETS[preset.preset])

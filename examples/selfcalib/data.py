@@ -20,7 +20,9 @@ IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 @dataclass
 class Sequence:
     name: str
-    frames: Tensor  # (N, 3, H, W) float32 in [0, 1] at the training resolution
+    # (N, 1, H, W) grey, float32 in [0, 1] at the training resolution; the batches broadcast
+    # it to the networks' 3 channels (a third of the memory of storing them).
+    frames: Tensor
     size: tuple[int, int]  # the original (width, height)
     truth: CameraModel | None = None  # ground truth at `size` (the original resolution), if known
     # Where the pixels are square: the frames' own size (read from files), or for a synthetic
@@ -78,8 +80,7 @@ def load_sequence(path: str, size: tuple[int, int], max_frames: int | None) -> S
         elif (image.shape[1], image.shape[0]) != original:
             raise SystemExit(f"{name}: size {tuple(image.shape)} differs from the first frame's")
         frames.append(_resize(image[None, None], size)[0])
-    frames = torch.stack(frames).expand(-1, 3, -1, -1).contiguous()
-    return Sequence(os.path.basename(os.path.normpath(path)), frames, original)
+    return Sequence(os.path.basename(os.path.normpath(path)), torch.stack(frames), original)
 
 
 def synthetic_sequence(
@@ -93,10 +94,9 @@ def synthetic_sequence(
         rotation=rotation,
         translation=translation,
     )
-    images = sequence.images.expand(-1, 3, -1, -1).contiguous()
     return Sequence(
         "synthetic",
-        images,
+        sequence.images,
         sequence.camera.size,
         truth.resize(size),
         depth=sequence.depth,

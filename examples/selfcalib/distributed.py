@@ -58,6 +58,12 @@ class World:
         if self.distributed:
             dist.barrier()
 
+    def broadcast_buffers(self, module: nn.Module) -> None:
+        """Give every process rank 0's buffers of ``module`` (in place)."""
+        if self.distributed:
+            for buffer in module.buffers():
+                dist.broadcast(buffer, src=0)
+
     def broadcast(self, value):
         """Rank 0's ``value`` (any picklable object), on every process."""
         if not self.distributed:

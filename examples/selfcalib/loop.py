@@ -21,18 +21,37 @@ from .loss import compute_loss, oracle
 from .networks import DepthNet, PoseNet
 
 
+def bfloat16(net: nn.Module, device_type: str):
+    """``net`` run under a bfloat16 autocast, its outputs (a tensor or a list) in float32."""
+
+    def run(*inputs):
+        with torch.autocast(device_type, dtype=torch.bfloat16):
+            outputs = net(*inputs)
+        if isinstance(outputs, list):
+            return [output.float() for output in outputs]
+        return outputs.float()
+
+    return run
+
+
 class Networks(nn.Module):
     """The depth and the pose network as one module whose forward is the loss, so that DDP
-    wraps one forward and one backward a step (the pose network runs twice in it)."""
+    wraps one forward and one backward a step (the pose network runs twice in it). With
+    ``bf16`` the networks run under a bfloat16 autocast; their outputs, the cameras, the warp
+    and the loss stay float32."""
 
-    def __init__(self, depth_net: nn.Module, pose_net: nn.Module, world) -> None:
+    def __init__(self, depth_net: nn.Module, pose_net: nn.Module, world, bf16=False) -> None:
         super().__init__()
-        self.depth_net, self.pose_net, self.world = depth_net, pose_net, world
+        self.depth_net, self.pose_net, self.world, self.bf16 = depth_net, pose_net, world, bf16
 
     def forward(self, cameras, frames, net_input, smoothness_weight, depth, poses, noise):
+        depth_net, pose_net = self.depth_net, self.pose_net
+        if self.bf16:
+            depth_net = bfloat16(depth_net, frames.device.type)
+            pose_net = bfloat16(pose_net, frames.device.type)
         return compute_loss(
-            self.depth_net,
-            self.pose_net,
+            depth_net,
+            pose_net,
             cameras,
             frames,
             net_input,
@@ -136,7 +155,7 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
     names = [s.name for s in sequences]
     truths = reporting.truths(sequences, args.model)
 
-    networks: nn.Module = Networks(depth_net, pose_net, world)
+    networks: nn.Module = Networks(depth_net, pose_net, world, args.bf16)
     if world.distributed:
         # The cameras stay outside DDP: which of them a step uses differs between processes
         # and they freeze for a warm-up, neither of which DDP's fixed set of parameters
@@ -203,6 +222,7 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
         for index in bar:
             chosen, flip, jitter = sampler.batch(index)
             batch = torch.stack([frames[i][t - 1 : t + 2] for i, t in chosen])
+            batch = batch.expand(-1, -1, 3, -1, -1)  # grey to the networks' 3 channels
             flip = flip.to(device)
             batch = torch.where(flip[:, None, None, None, None], batch.flip(-1), batch)
             # Colour jitter for the networks' input only; the loss sees the real frames.
@@ -260,6 +280,9 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
             break
         scheduler.step()
         if world.distributed:
+            if args.batch_norm == "local":  # each process's running statistics: keep rank 0's
+                world.broadcast_buffers(depth_net)
+                world.broadcast_buffers(pose_net)
             # Identical by construction (same start, averaged gradients, global batch norm);
             # checked, because rank 0's checkpoint stands for every process.
             digests = world.gather(digest())
@@ -307,6 +330,7 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
         "global_batch": args.batch_size,
         "per_rank_batch": sampler.per_rank,
         "backend": world.backend,
+        "bf16": args.bf16,
         # Every process's SHA-256 of its networks, cameras and optimiser state at the end:
         # all equal when the processes stayed in step.
         "state_digests": digests,

@@ -66,7 +66,10 @@ class DepthNet(nn.Module):
 
 
 class PoseNet(nn.Module):
-    """Two frames in, ``T_src_tgt`` out: axis-angle and translation, both scaled by 0.01."""
+    """Two frames in, ``T_src_tgt`` out: axis-angle and translation, both scaled by 0.01.
+
+    ``T`` is float32 whatever the features' precision (under autocast).
+    """
 
     def __init__(self, width: int = 32) -> None:
         super().__init__()
@@ -84,11 +87,13 @@ class PoseNet(nn.Module):
 
     def forward(self, target: Tensor, source: Tensor) -> Tensor:
         x = self.features(torch.cat((target, source), 1) - 0.45)
-        motion = 0.01 * self.head(x).mean((-1, -2))
-        T = torch.eye(4, dtype=motion.dtype, device=motion.device).repeat(len(motion), 1, 1)
-        T = T.clone()
-        T[:, :3, :3] = so3_exp(motion[:, :3])
-        T[:, :3, 3] = motion[:, 3:]
+        motion = 0.01 * self.head(x).float().mean((-1, -2))
+        # The pose in float32 even under a bfloat16 autocast (--bf16): it feeds the warp.
+        with torch.autocast(motion.device.type, enabled=False):
+            T = torch.eye(4, dtype=motion.dtype, device=motion.device).repeat(len(motion), 1, 1)
+            T = T.clone()
+            T[:, :3, :3] = so3_exp(motion[:, :3])
+            T[:, :3, 3] = motion[:, 3:]
         return T
 
 
