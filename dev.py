@@ -4,13 +4,15 @@
     python3 dev.py run     # the main job: self-calibration on the synthetic room (about 10 min)
     python3 dev.py test    # ruff check, ruff format --check, pytest, mkdocs build --strict
     python3 dev.py demo    # the camera-model table (examples/demo_models.py, about 1 s)
+    python3 dev.py mutate  # mutation testing: plant known bugs, see which the tests catch
 
 Standard library only, so it runs on any Python 3.10+ with pip. It creates (or reuses) a
 virtual environment in .venv beside this file and installs the project into it with
 ``pip install -c constraints.txt -e ".[dev]"``. The install is skipped while a stamp in .venv
 (a hash of pyproject.toml and constraints.txt) matches and ``import unicam`` works; edit either
 file, or delete .venv, to reinstall. Extra arguments after ``test`` go to pytest, after ``run``
-to the trainer (``python3 dev.py run --model ucm``).
+to the trainer (``python3 dev.py run --model ucm``), after ``mutate`` to mutation/run.py
+(``python3 dev.py mutate --only warp-target-mask-range``).
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ VENV = ROOT / ".venv"
 STAMP = VENV / "unicam-dev.stamp"
 INPUTS = ("pyproject.toml", "constraints.txt")
 DEMO = Path("examples") / "demo_models.py"
+MUTATE = Path("mutation") / "run.py"
 TRAINER = Path("examples") / "selfcalib_euroc.py"
 # The main job: the reference trainer on its built-in synthetic sequence, sized for 2 CPU cores.
 MAIN_JOB = ["--preset", "cpu", "--model", "ds", "--out", "runs/main"]
@@ -161,6 +164,11 @@ def demo(python: Path) -> int:
     return call([str(python), str(DEMO)])
 
 
+def mutate(python: Path, args: list[str]) -> int:
+    say(f"running {' '.join([MUTATE.as_posix(), *args])}")
+    return call([str(python), MUTATE.as_posix(), *args])
+
+
 def test(python: Path, pytest_args: list[str]) -> int:
     with tempfile.TemporaryDirectory(prefix="unicam-site-") as site:
         steps = [
@@ -202,6 +210,23 @@ def parser() -> argparse.ArgumentParser:
         description="Run examples/demo_models.py with the venv's python.",
     )
     commands.add_parser(
+        "mutate",
+        help="mutation testing: plant each bug of mutation/catalogue.py in a temporary copy of "
+        "the repository, run the tests of the mutated module, report caught / survived / stale "
+        "(about 30 minutes; --only ID, --module FILE or --sample N for less); extra arguments "
+        "go to mutation/run.py (see dev.py mutate --help)",
+        description="Run mutation/run.py with the venv's python: for each mutation of "
+        "mutation/catalogue.py (a file, an exact snippet, its replacement, the bug it stands "
+        "for), write it into a temporary copy of the repository (never the working tree), run "
+        "the tests mapped to that module with a timeout, and report it as caught (naming the "
+        "test), survived, equivalent (declared, with the reason) or stale (its snippet is no "
+        "longer in the file), with totals, as a table and as JSON (runs/mutation/report.json). "
+        "Exits 1 if any mutation survived or is stale.",
+        usage="dev.py mutate [--only ID ...] [--module FILE ...] [--sample N] [--jobs N] "
+        "[--timeout S] [--list] [--json PATH]",
+        add_help=False,
+    )
+    commands.add_parser(
         "test",
         help="the test suite, lint and the docs build; extra arguments go to pytest",
         description="Run, stopping at the first failure: ruff check ., ruff format --check ., "
@@ -212,8 +237,11 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str]) -> int:
-    # Everything after `test` belongs to pytest, after `run` to the trainer (argparse would
-    # try to read `-k expr` itself); only `-h` / `--help` stay with argparse.
+    # Everything after `test` belongs to pytest, after `run` to the trainer, after `mutate` to
+    # mutation/run.py (argparse would try to read `-k expr` itself); only `-h` / `--help` stay
+    # with argparse, except for `mutate`, whose own --help lists its options.
+    if argv[:1] == ["mutate"]:
+        return mutate(ensure_env(), argv[2:] if argv[1:2] == ["--"] else argv[1:])
     if argv[:1] in (["test"], ["run"]) and argv[1:] not in (["-h"], ["--help"]):
         rest = argv[2:] if argv[1:2] == ["--"] else argv[1:]
         return (test if argv[0] == "test" else run)(ensure_env(), rest)
