@@ -45,8 +45,10 @@ def ds_half_angle(xi: float, alpha: float) -> float:
     if w1 >= 1:
         return math.pi
     c = w1 / math.sqrt(1 - w1 * w1)
-    radius = math.hypot(1.0, c)
-    return min(math.pi, math.atan(c) + math.acos(max(-1.0, min(1.0, -xi / radius))))
+    # cos t + c sin t = R cos(t - atan c), R = sqrt(1 + c^2): t = atan c + acos(-xi / R), with
+    # acos(-xi / R) = atan2(sqrt(R^2 - xi^2), -xi) and R^2 - xi^2 = (1 - xi)(1 + xi) + c^2,
+    # which keeps its digits at xi = -1 and tiny alpha (acos next to 1 loses them all).
+    return min(math.pi, math.atan(c) + math.atan2(math.sqrt((1 - xi) * (1 + xi) + c * c), -xi))
 
 
 def unified_r2_max(alpha: float, beta: float = 1.0) -> float:
@@ -198,6 +200,24 @@ class Spec:
 
 unit = st.floats(0.0, 1.0)
 
+
+def edgy(low: float, high: float, edges) -> st.SearchStrategy:
+    """Floats in [low, high] that hit the given edge values on purpose: a mixture of
+    hypothesis' floats (which favour 0 and round numbers, and rarely land on or next to an end
+    of the range, where the models change character), the edge values, and values spread
+    evenly over the range. mutation/strategy_coverage.py counts what it reaches."""
+    spread = st.integers(0, 2**52).map(lambda n: low + (high - low) * n / 2**52)
+    return st.one_of(st.floats(low, high), st.sampled_from(edges[::-1]), spread)
+
+
+# alpha: the pinhole (0), the widest UCM (0.5), either side of 0.5 (where the unprojection
+# circle appears), and the edge of the range (1, where the domain shrinks to 90 degrees).
+ALPHAS = edgy(0.0, 1.0, [0.0, 1e-9, 0.5 - 1e-9, 0.5, 0.5 + 1e-9, 0.999, 1.0 - 1e-9, 1.0])
+# xi: the ends of the range put the DS projection centre on the sphere.
+XIS = edgy(-1.0, 1.0, [-1.0, -1.0 + 1e-9, -0.999, 0.999, 1.0 - 1e-9, 1.0])
+# beta: a flat ellipsoid and a long one.
+BETAS = edgy(0.01, 10.0, [0.01, 0.0100001, 9.99999, 10.0])
+
 # T265 cam0, Basalt's t265_kb4_calib.json (../shared/data/basalt/, from Basalt's data/ folder),
 # 848 x 800: fx, fy, cx, cy, k1, k2, k3, k4.
 T265_KB4 = (
@@ -221,14 +241,14 @@ SPECS = [
     ),
     Spec(
         UCM,
-        lambda: st.tuples(unit),
+        lambda: st.tuples(ALPHAS),
         ucm_half_angle,
         unified_r2_max,
         (460.0, 459.0, 365.9, 249.3, 0.65),
     ),
     Spec(
         EUCM,
-        lambda: st.tuples(unit, st.floats(0.01, 10.0)),
+        lambda: st.tuples(ALPHAS, BETAS),
         eucm_half_angle,
         unified_r2_max,
         (
@@ -242,7 +262,7 @@ SPECS = [
     ),
     Spec(
         DS,
-        lambda: st.tuples(st.floats(-1.0, 1.0), unit),
+        lambda: st.tuples(XIS, ALPHAS),
         ds_half_angle,
         lambda xi, alpha: unified_r2_max(alpha),
         (
@@ -259,10 +279,10 @@ SPECS = [
         # Fisheye calibrations (T265, TUM-VI, Kalibr equidistant) have |k1| <~ 0.05 and
         # smaller higher terms; these ranges include lenses that fold well before 90 degrees.
         lambda: st.tuples(
-            st.floats(-0.1, 0.1),
-            st.floats(-0.05, 0.05),
-            st.floats(-0.05, 0.05),
-            st.floats(-0.01, 0.01),
+            edgy(-0.1, 0.1, [0.0, -0.1, 0.1]),
+            edgy(-0.05, 0.05, [0.0, -0.05, 0.05]),
+            edgy(-0.05, 0.05, [0.0, -0.05, 0.05]),
+            edgy(-0.01, 0.01, [0.0, -0.01, 0.01]),
         ),
         kb4_half_angle,
         kb4_r2_max,
@@ -273,10 +293,10 @@ SPECS = [
         # Pinhole-radtan calibrations: EuRoC k1 = -0.28, k2 = 0.074, |p| ~ 2e-4; wide lenses
         # reach |k1| ~ 0.5 and |p| ~ 1e-3. These ranges include domains that end near 30 deg.
         lambda: st.tuples(
-            st.floats(-0.5, 0.5),
-            st.floats(-0.2, 0.2),
-            st.floats(-0.005, 0.005),
-            st.floats(-0.005, 0.005),
+            edgy(-0.5, 0.5, [0.0, -0.5, 0.5]),
+            edgy(-0.2, 0.2, [0.0, -0.2, 0.2]),
+            edgy(-0.005, 0.005, [0.0, -0.005, 0.005]),
+            edgy(-0.005, 0.005, [0.0, -0.005, 0.005]),
         ),
         radtan_half_angle,
         radtan_r2_max,
@@ -286,6 +306,12 @@ SPECS = [
     ),
 ]
 SPEC_IDS = [spec.name for spec in SPECS]
+
+
+def boundary_extras(spec: Spec) -> st.SearchStrategy:
+    """The model-specific parameters with their edge values on purpose (``spec.extra()``)."""
+    return spec.extra()
+
 
 linear_params = st.tuples(
     st.floats(100.0, 1000.0),

@@ -23,18 +23,46 @@ def random_directions(half_angle, count, seed, margin=1e-3):
     return directions(theta, phi)
 
 
+def conditioning(spec, extra) -> float:
+    """How many digits the model's formulas lose at these parameters, as a relative error.
+
+    DS next to xi = -1 (with xi > -1) subtracts nearly equal numbers: its unprojection's
+    mz xi + sqrt(mz^2 + (1 - xi^2) r^2) and its projection's xi |P| + z near the axis, which
+    costs a relative eps / (1 + xi) (measured 8e-8 at 1 + xi = 1e-9). Elsewhere nothing."""
+    if spec.name == "ds" and -1 < extra[0] < -0.999:
+        return 4 * 2.0**-52 / (1 + extra[0])
+    return 0.0
+
+
 @pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
 @given(data=st.data(), linear=linear_params, seed=seeds)
 def test_unproject_of_project_is_the_unit_ray(spec, data, linear, seed):
     extra = data.draw(spec.extra(), label="extra")
     camera = spec.camera(linear, extra)
-    rays = random_directions(spec.half_angle(*extra), 256, seed)
+    limit = spec.half_angle(*extra)
+    # 1e-3 rad inside the boundary, or a thousandth of the domain where it is smaller (DS next
+    # to xi = -1 sees a cone of a few microradians; at xi = -1, alpha = 0 nothing at all).
+    rays = random_directions(limit, 256, seed, margin=min(1e-3, 1e-3 * limit))
     distance = torch.logspace(-2, 2, rays.shape[0], dtype=F64)[:, None]
     pixels, valid = camera.project(rays * distance)
+    if limit < 1e-3:
+        # DS at or within about 1e-6 of xi = -1 with alpha near 0 or 1: a cone of less than
+        # 0.06 degrees around the axis (none at all at xi = -1, alpha = 0), where
+        # z = cos(theta) rounds towards 1 and k = xi |P| + z towards 0, so no digits are left to
+        # round-trip a point next to its edge. The mask tests cover that edge.
+        if extra[0] == -1:
+            assert not valid[(rays[:, 0] == 0) & (rays[:, 1] == 0)].any()
+        return
+    if spec.name == "ds" and extra[0] == -1:
+        # The optical axis meets the second sphere's centre (k = 0): the one direction with no
+        # projection; every direction next to it has one.
+        axis = (rays[:, 0] == 0) & (rays[:, 1] == 0)
+        assert axis.any() and not valid[axis].any()
+        rays, pixels, valid = rays[~axis], pixels[~axis], valid[~axis]
     assert valid.all(), f"points inside the domain marked invalid: {rays[~valid][:3]}"
     back, back_valid = camera.unproject(pixels)
     assert back_valid.all()
-    torch.testing.assert_close(back, rays, atol=1e-9, rtol=0)
+    torch.testing.assert_close(back, rays, atol=1e-9 + conditioning(spec, extra), rtol=0)
     torch.testing.assert_close(back.norm(dim=-1), torch.ones(len(rays), dtype=F64))
 
 
@@ -57,14 +85,20 @@ def test_project_of_unproject_is_the_pixel(spec, data, linear, seed):
     pixels = random_pixels(camera, spec.r2_max(*extra), 256, seed)
     rays, valid = camera.unproject(pixels)
     if spec.name == "ds" and abs(extra[0]) == 1:
-        # xi = +-1 puts the projection centre on the sphere: pixels whose ray meets it only
-        # at that centre see nothing. Those must be marked, the rest must round-trip.
-        assert valid.any()
+        # xi = +-1 puts the projection centre on the sphere: a pixel whose ray meets it only at
+        # that centre (s = 0) sees nothing. With mz = 1 - alpha^2 r^2 over a positive
+        # denominator, s = 0 where mz <= 0 for xi = 1 and where mz >= 0 for xi = -1.
+        fx, fy, cx, cy = linear
+        r2 = ((pixels[:, 0] - cx) / fx) ** 2 + ((pixels[:, 1] - cy) / fy) ** 2
+        mz = 1 - extra[1] ** 2 * r2
+        expected = mz > 0 if extra[0] == 1 else mz < 0
+        clear = mz.abs() > 1e-9
+        assert torch.equal(valid[clear], expected[clear])
     else:
         assert valid.all(), f"pixels inside the domain marked invalid: {pixels[~valid][:3]}"
     again, again_valid = camera.project(rays[valid])
     assert again_valid.all()
-    torch.testing.assert_close(again, pixels[valid], atol=1e-7, rtol=0)
+    torch.testing.assert_close(again, pixels[valid], atol=1e-7, rtol=conditioning(spec, extra))
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
@@ -75,15 +109,18 @@ def test_projection_mask_is_the_exact_domain(spec, data, linear):
     camera = spec.camera(linear, extra)
     limit = spec.half_angle(*extra)
     phi = torch.linspace(-math.pi, math.pi, 9, dtype=F64)
-    if limit > 0:  # DS with xi = -1, alpha = 0 sees nothing: its domain has no inside
-        inside = directions(torch.full_like(phi, limit * (1 - 1e-6)), phi)
+    # A relative margin, but at least 1e-6 rad: DS next to xi = -1 has domains of a few
+    # microradians (none at all for alpha = 0), where a relative margin is below rounding.
+    margin = 1e-6 * max(limit, 1.0)
+    if limit > margin:
+        inside = directions(torch.full_like(phi, limit - margin), phi)
         pixels, valid = camera.project(inside)
         assert valid.all()
         rays, ray_valid = camera.unproject(pixels)
         assert ray_valid.all()
         torch.testing.assert_close(rays, inside, atol=1e-5, rtol=0)
-    if limit < math.pi * (1 - 1e-6):
-        outside = directions(torch.full_like(phi, limit * (1 + 1e-6)), phi)
+    if limit < math.pi - margin:
+        outside = directions(torch.full_like(phi, limit + margin), phi)
         _, valid = camera.project(outside)
         assert not valid.any()
 
@@ -112,7 +149,9 @@ def test_unprojection_mask_is_the_exact_domain(spec, data, linear):
     assert valid.all()
     pixels, pixel_valid = camera.project(rays)
     assert pixel_valid.all()
-    torch.testing.assert_close(pixels, ring(r2_max * (1 - 1e-6)), atol=1e-5, rtol=0)
+    # Relative too: with alpha just above 0.5 the circle is 2e6 px wide and its edge looks
+    # nearly straight back, where alpha d + (1 - alpha) z cancels (measured 2e-8 relative).
+    torch.testing.assert_close(pixels, ring(r2_max * (1 - 1e-6)), atol=1e-5, rtol=1e-7)
     _, valid = camera.unproject(ring(r2_max * (1 + 1e-6)))
     assert not valid.any()
 
