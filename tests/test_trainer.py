@@ -47,7 +47,7 @@ def _run(trainer, sequence, out, epochs, *extra):
 
 def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
     trainer = _trainer()
-    straight = _run(trainer, sequence, tmp_path / "a", 3)
+    straight = _run(trainer, sequence, tmp_path / "a", 3, "--lr-step", "2")
     assert straight["status"] == "finished" and straight["steps"] == 24
     entry = straight["sequences"]["MH_synthetic"]
     assert all(math.isfinite(v) for v in entry["parameters"].values())
@@ -65,8 +65,10 @@ def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
     with open(tmp_path / "a" / "report.json") as file:
         assert json.load(file)["sequences"]["MH_synthetic"]["parameters"]["alpha"] < 0.96
 
-    _run(trainer, sequence, tmp_path / "b", 2)
-    resumed = _run(trainer, sequence, tmp_path / "b", 3, "--resume")
+    # Stopped after one epoch and resumed: with StepLR(step 2) the learning rate halves
+    # between epochs 2 and 3, which the resumed run only knows from the scheduler's state.
+    _run(trainer, sequence, tmp_path / "b", 1, "--lr-step", "2")
+    resumed = _run(trainer, sequence, tmp_path / "b", 3, "--resume", "--lr-step", "2")
     assert resumed["steps"] == 24
     # The learned parameters are bit for bit the same; the mapping error computed from them
     # may differ in the last bit (CPU reductions can depend on memory alignment).
@@ -81,6 +83,9 @@ def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
     assert torch.equal(
         a["cameras"]["cameras.MH_synthetic.raw"], b["cameras"]["cameras.MH_synthetic.raw"]
     )
+    assert a["scheduler"] == b["scheduler"] and a["scheduler"]["last_epoch"] == 3
+    lrs = [group["lr"] for group in a["optimiser"]["param_groups"]]
+    assert lrs == [group["lr"] for group in b["optimiser"]["param_groups"]] == [2.5e-4, 0.0005]
 
 
 def test_non_finite_loss_stops_and_keeps_the_checkpoint(sequence, tmp_path, monkeypatch):
@@ -152,3 +157,76 @@ def test_oracle_needs_the_synthetic_ground_truth(sequence, tmp_path):
     trainer = _trainer()
     with pytest.raises(SystemExit, match="--oracle needs the ground truth"):
         _run(trainer, sequence, tmp_path, 1, "--oracle", "pose")
+
+
+def test_disparity_spans_the_depth_range():
+    trainer = _trainer()
+    depth = trainer.disparity_to_depth(torch.tensor([0.0, 0.5, 1.0]))
+    assert depth[0] == pytest.approx(trainer.MAX_DEPTH) and depth[2] == pytest.approx(
+        trainer.MIN_DEPTH
+    )
+    assert depth[0] > depth[1] > depth[2]
+
+
+def test_mirrored_samples_train_with_the_mirrored_camera(sequence, tmp_path, monkeypatch):
+    """The published code's defect: flipping images without flipping the intrinsics. Every
+    camera the loss sees must be the camera of the images it sees: in a batch (one learned
+    camera) a sample whose frames are mirrored holds that camera's flip (cx' = W - 1 - cx), the
+    others the camera itself. The prior's cx is off centre, so the two differ."""
+    trainer = _trainer()
+    seen = []
+    real = trainer.compute_loss
+
+    def spy(depth_net, pose_net, cameras, frames, *args):
+        seen.append((cameras.detach().to(torch.float64), frames.detach().clone()))
+        return real(depth_net, pose_net, cameras, frames, *args)
+
+    monkeypatch.setattr(trainer, "compute_loss", spy)
+    prior = os.path.join(sequence, "mav0", "cam0", "calibration.json")
+    argv = ["--model", "ucm", "--data", sequence, "--size", "64x48", "--epochs", "1",
+            "--steps-per-epoch", "3", "--batch-size", "4", "--width", "8", "--quiet",
+            "--init", prior, "--out", str(tmp_path)]  # fmt: skip
+    trainer.train(argv)
+    frames = trainer.load_sequence(sequence, (64, 48), None).frames
+    assert abs(float(io.load(prior).cx) - 31.5) > 0.5
+    counts = {True: 0, False: 0}
+    for cameras, batch in seen:
+        own = []
+        for i in range(len(batch)):
+            target = batch[i, 1]
+            plain = any(torch.equal(f, target) for f in frames)
+            mirrored = any(torch.equal(f.flip(-1), target) for f in frames)
+            assert plain != mirrored, "each target is a frame or its mirror"
+            counts[mirrored] += 1
+            own.append((cameras[i].flip() if mirrored else cameras[i]).params)
+        for params in own[1:]:
+            torch.testing.assert_close(params, own[0])
+    assert counts[True] > 0 and counts[False] > 0
+
+
+def test_oracle_poses_of_mirrored_samples_warp_the_mirrored_frames():
+    """Mirroring the images mirrors camera space in x: the true T_src_tgt of a mirrored sample
+    is M T M (M = diag(-1, 1, 1, 1)). With it, the mirrored camera and the mirrored depth, the
+    mirrored source frame warps onto the mirrored target; with T itself it does not."""
+    from unicam.synthetic import reference_camera as truth_of
+    from unicam.warp import synthesize
+
+    trainer = _trainer()
+    truth = truth_of("ds", (96, 64))
+    sequence = trainer.synthetic_sequence(truth, (96, 64), 5, 0, 0.06, 0.05)
+    camera = truth.to(torch.float32).flip()
+    errors = {}
+    for flip in (True, False):
+        depth, poses = trainer.oracle(
+            [sequence], [(0, 2)], torch.tensor([flip]), ["depth", "pose"], "cpu"
+        )
+        for k, T in zip((1, 3), poses, strict=True):
+            source = sequence.frames[k : k + 1, :1].flip(-1)
+            target = sequence.frames[2:3, :1].flip(-1)
+            mirrored_depth = sequence.depth[2:3].flip(-1)
+            warped, valid = synthesize(source, mirrored_depth, T, camera, camera, kind="range")
+            errors[flip, k] = float((warped - target).abs()[valid].mean())
+        if flip:
+            assert torch.equal(depth, sequence.depth[2:3].flip(-1))
+    assert max(errors[True, k] for k in (1, 3)) < 0.02, errors
+    assert min(errors[False, k] for k in (1, 3)) > 2 * max(errors[True, k] for k in (1, 3))
