@@ -198,11 +198,7 @@ def test_convert_a_basalt_file_with_a_fit(tmp_path):
 def test_convert_a_euroc_sensor_yaml_to_ds(tmp_path):
     """The issue's case: EuRoC's own mav0/cam0/sensor.yaml (RadTan) to Double Sphere."""
     pytest.importorskip("yaml")
-    if "radtan" not in unicam.MODELS:
-        pytest.skip(
-            "unicam has no 'radtan' model yet (unicam/models/radtan.py): a EuRoC sensor.yaml "
-            "is pinhole + radial-tangential"
-        )
+    assert "radtan" in unicam.MODELS, "a EuRoC sensor.yaml is pinhole + radial-tangential"
     from test_io import EUROC_CAM0
 
     (tmp_path / "cam0").mkdir()
@@ -228,8 +224,7 @@ def test_convert_a_euroc_sensor_yaml_to_ds(tmp_path):
 
 def test_radtan_is_refused_as_basalt_before_any_fit(capsys, tmp_path):
     pytest.importorskip("yaml")
-    if "radtan" not in unicam.MODELS:
-        pytest.skip("unicam has no 'radtan' model yet (unicam/models/radtan.py)")
+    assert "radtan" in unicam.MODELS
     from test_io import EUROC_CAM0
 
     sensor = tmp_path / "sensor.yaml"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from unicam import DS, EUCM, MODELS, UCM, Pinhole
+from unicam import DS, EUCM, MODELS, UCM, Pinhole, RadTan
 from unicam.convert import (
     EMBEDDINGS,
     convert,
@@ -30,13 +30,16 @@ SOURCES = {
     "ucm": UCM(460.0, 459.0, 365.9, 249.3, 0.65, size=SIZE, dtype=F64),
     "eucm": EUCM(460.0, 459.0, 365.9, 249.3, 0.65, 1.0, size=SIZE, dtype=F64),
     "ds": DS(460.0, 459.0, 365.9, 249.3, 0.0, 0.65, size=SIZE, dtype=F64),
+    # zero distortion: the only RadTan that is a pinhole
+    "radtan": RadTan(458.654, 457.296, 367.215, 248.375, 0.0, 0.0, 0.0, 0.0, size=SIZE, dtype=F64),
 }
 
 
 def embedding_cases():
     for source, target in EMBEDDINGS:
-        if source in SOURCES and target in MODELS:
-            yield pytest.param(source, target, id=f"{source}-to-{target}")
+        # every embedding is tested: a model without a source camera here fails, never skips
+        assert source in SOURCES and target in MODELS, (source, target)
+        yield pytest.param(source, target, id=f"{source}-to-{target}")
 
 
 @pytest.mark.parametrize(("source", "target"), list(embedding_cases()))

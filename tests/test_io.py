@@ -1,8 +1,8 @@
 """Calibration files: real Basalt files, Kalibr and EuRoC files in their tools' layout, round
 trips through every format, metadata kept, and every error naming the file and the field.
 
-The KB4 and RadTan models are being added in parallel; their cases are written here and skip
-(with the reason) until ``unicam.MODELS`` has them.
+Every model of ``unicam.MODELS`` has its cases here; a model or an example missing from this
+file fails the tests that need it (never a skip).
 """
 
 from __future__ import annotations
@@ -28,9 +28,8 @@ F64 = torch.float64
 
 
 def model(name: str) -> type[unicam.CameraModel]:
-    """The registered model, or skip: kb4 and radtan land in unicam/models/ separately."""
-    if name not in unicam.MODELS:
-        pytest.skip(f"unicam has no {name!r} model yet (unicam/models/{name}.py is not in)")
+    """The registered model; a test that names a model the registry lacks fails."""
+    assert name in unicam.MODELS, f"unicam has no {name!r} model (unicam/models/{name}.py)"
     return unicam.MODELS[name]
 
 
@@ -94,8 +93,7 @@ ROUND_TRIPS = [(f, m) for f, models in FORMAT_MODELS.items() for m in models]
 def example(name: str, flip: bool = False) -> unicam.CameraModel:
     cls = model(name)
     params, size = EXAMPLES.get(name, (None, None))
-    if params is None:  # a model registered after this file was written: its docs' example
-        pytest.skip(f"no example calibration for {name!r} in test_io.py yet")
+    assert params is not None, f"no example calibration for {name!r} in test_io.py: add one"
     camera = cls.from_params(torch.tensor(params, dtype=F64), size)
     return camera.flip() if flip else camera
 
