@@ -1,5 +1,8 @@
 import os
+import random
 
+import numpy as np
+import pytest
 import torch
 from hypothesis import HealthCheck, settings
 
@@ -16,3 +19,12 @@ settings.register_profile("thorough", max_examples=2000, deadline=None)
 settings.load_profile(os.environ.get("UNICAM_HYPOTHESIS", "default"))
 
 torch.set_num_threads(min(2, torch.get_num_threads()))
+
+
+@pytest.fixture(autouse=True)
+def _seeded_global_rngs():
+    """Tests draw from their own seeded generators; should one still reach for torch's, numpy's
+    or Python's global RNG (or call code that does), it gets the same numbers on every run."""
+    torch.manual_seed(0)
+    np.random.seed(0)
+    random.seed(0)

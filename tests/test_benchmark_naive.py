@@ -69,7 +69,8 @@ def test_naive_gradients_are_unicams(spec, monkeypatch):
     ours = spec.model.from_params(params)
     for index, (inputs, method) in enumerate(((points, "project"), (pixels, "unproject"))):
         inputs = inputs[:500].clone().requires_grad_(True)
-        weights = torch.randn(*inputs.shape[:-1], 2 + index, dtype=F64)
+        g = torch.Generator().manual_seed(index)
+        weights = torch.randn(*inputs.shape[:-1], 2 + index, dtype=F64, generator=g)
         mine = (getattr(ours, method)(inputs)[0] * weights).sum()
         theirs = (naive.NAIVE[spec.name][index](params, inputs)[0] * weights).sum()
         for a, b in zip(

@@ -192,7 +192,7 @@ def test_depth_shapes_broadcast_with_the_camera_batch():
     cameras = UCM.from_params(
         torch.tensor([[300.0, 300.0, 320.0, 240.0, a] for a in (0.2, 0.6)], dtype=F64)
     )
-    pixels = torch.rand(4, 5, 2, dtype=F64) * 600
+    pixels = torch.rand(4, 5, 2, dtype=F64, generator=torch.Generator().manual_seed(2)) * 600
     # (1, 4, 5, 2): one grid for both cameras; (2, 4, 5) depths, one map per camera
     depth = torch.stack((torch.full((4, 5), 2.0), torch.full((4, 5), 3.0))).to(F64)
     points, valid = cameras.unproject_depth(pixels[None], depth)

@@ -21,13 +21,14 @@ def sequence(request):
 @pytest.mark.parametrize("kind", ["z", "range"])
 def test_identity_pose_samples_the_pixel_centres(model, kind):
     camera = reference_camera(model, SIZE).to(torch.float32)
-    depth = torch.rand(2, 1, 64, 96) * 3 + 0.5
+    g = torch.Generator().manual_seed(0)
+    depth = torch.rand(2, 1, 64, 96, generator=g) * 3 + 0.5
     grid, valid = warp_grid(depth, torch.eye(4), camera, camera, kind=kind)
     pixels = pixel_grid(64, 96)
     expected = (2 * pixels + 1) / torch.tensor([96.0, 64.0]) - 1
     assert valid.shape == (2, 1, 64, 96) and valid.float().mean() > 0.95
     assert torch.allclose(grid[valid[:, 0]], expected.expand(2, -1, -1, -1)[valid[:, 0]], atol=1e-4)
-    image = torch.rand(2, 3, 64, 96)
+    image = torch.rand(2, 3, 64, 96, generator=g)
     warped, _ = synthesize(image, depth, torch.eye(4), camera, camera, kind=kind)
     mask = valid.expand_as(image)
     assert torch.allclose(warped[mask], image[mask], atol=1e-4)
@@ -88,7 +89,8 @@ def test_batched_cameras_of_different_models():
         torch.tensor([50.0, 55.0]), 50.0, 47.5, 31.5, alpha=torch.tensor([0.5, 0.6]), size=SIZE
     )
     source = DS(45.0, 45.0, 47.5, 31.5, xi=-0.1, alpha=0.55, size=(80, 60))
-    depth = torch.rand(2, 1, 64, 96) + 1
+    generator = torch.Generator().manual_seed(1)
+    depth = torch.rand(2, 1, 64, 96, generator=generator) + 1
     T = torch.eye(4).repeat(2, 1, 1)
     T[:, 0, 3] = 0.05
     grid, valid = warp_grid(depth, T, target, source, kind="range")
@@ -96,7 +98,7 @@ def test_batched_cameras_of_different_models():
     for b in range(2):
         g, v = warp_grid(depth[b : b + 1], T[b], target[b], source, kind="range")
         assert torch.equal(v, valid[b : b + 1]) and torch.allclose(g, grid[b : b + 1], atol=1e-5)
-    images = torch.rand(2, 1, 60, 80)
+    images = torch.rand(2, 1, 60, 80, generator=generator)
     warped, _ = synthesize(images, depth, T, target, source, kind="range")
     assert warped.shape == (2, 1, 64, 96)
 
@@ -108,12 +110,13 @@ def test_gradients_are_finite_everywhere(kind):
     params = torch.tensor([[30.0, 30.0, 47.5, 31.5, 0.97], [40.0, 38.0, 40.0, 30.0, 0.3]])
     params.requires_grad_(True)
     camera = UCM.from_params(params, SIZE)
-    depth = (torch.randn(2, 1, 64, 96) * 2).requires_grad_(True)
+    g = torch.Generator().manual_seed(2)
+    depth = (torch.randn(2, 1, 64, 96, generator=g) * 2).requires_grad_(True)
     T = torch.eye(4).repeat(2, 1, 1)
     T[1, :3, :3] = torch.diag(torch.tensor([-1.0, 1.0, -1.0]))
     T[:, :3, 3] = torch.tensor([0.3, -0.2, 0.5])
     T.requires_grad_(True)
-    images = torch.rand(2, 3, 64, 96)
+    images = torch.rand(2, 3, 64, 96, generator=g)
     warped, valid = synthesize(images, depth, T, camera, camera, kind=kind)
     assert valid.any() and not valid.all()
     (warped * valid).sum().backward()
