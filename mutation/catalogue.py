@@ -50,11 +50,13 @@ TESTS: dict[str, tuple[str, ...]] = {
     "unicam/models/cylindrical.py": (
         "unicam/models/cylindrical.py",
         "tests/test_panoramic.py",
+        "tests/test_edges.py",
         "tests/test_rectify.py",
     ),
     "unicam/models/equirectangular.py": (
         "unicam/models/equirectangular.py",
         "tests/test_panoramic.py",
+        "tests/test_edges.py",
         "tests/test_rectify.py",
     ),
     "unicam/base.py": (
@@ -106,14 +108,14 @@ MUTATIONS: list[Mutation] = [
         "unicam/models/ucm.py",
         "high = torch.maximum(alpha, complement).detach()",
         "high = alpha.detach()",
-        "unified projection mask tests the denominator alpha d + (1-alpha) z > 0 (too wide above 0.5)",
+        "unified projection mask alpha (z + d) > 0 below alpha = 0.5 (too wide: all but straight back)",
     ),
     M(
         "ucm-mask-low-as-alpha",
         "unicam/models/ucm.py",
         "low = torch.minimum(alpha, complement).detach()",
         "low = complement.detach()",
-        "unified projection mask weighs d by 1 - alpha where min(alpha, 1 - alpha) belongs",
+        "unified projection mask (1 - alpha)(z + d) > 0 below alpha = 0.5 (too wide)",
     ),
     M(
         "ucm-unproject-basalt-radius",
@@ -207,11 +209,11 @@ MUTATIONS: list[Mutation] = [
         "KB4 unprojection stops after one Newton step",
     ),
     M(
-        "kb4-unproject-mask-no-limit",
+        "kb4-slope",
         "unicam/models/kb4.py",
-        "inside = r < d_max",
-        "inside = r < 2 * d_max",
-        "KB4 unprojection accepts radii beyond d(theta_max)",
+        "return 1 + theta2 * (3 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
+        "return 1 + theta2 * (2 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
+        "KB4's d'(theta) with 2 k1 for 3 k1 (Newton's steps and the implicit gradient)",
     ),
     M(
         "radtan-distort-p2",

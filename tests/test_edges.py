@@ -97,3 +97,22 @@ def test_prior_of_another_size_is_resized():
     learnable = LearnableCamera.from_camera(prior, (376, 240))
     expected = prior.resize((376, 240))
     assert learnable.camera().allclose(expected, rtol=1e-6)
+
+
+def test_panorama_domains_end_at_their_angles():
+    """Longitude in [-pi, pi] (and latitude in [-pi/2, pi/2]): just inside valid, just outside
+    not, on both sides."""
+    from unicam import Cylindrical, Equirectangular
+
+    f, cx, cy = 100.0, 320.0, 240.0
+    cylinder = Cylindrical(f, f, cx, cy, dtype=F64)
+    pano = Equirectangular(f, f, cx, cy, dtype=F64)
+    for angle, expected in ((np.pi - 1e-9, True), (np.pi + 1e-6, False)):
+        u = torch.tensor([cx + f * angle, cx - f * angle], dtype=F64)
+        pixels = torch.stack((u, torch.full_like(u, cy)), -1)
+        assert cylinder.unproject(pixels)[1].tolist() == [expected] * 2
+        assert pano.unproject(pixels)[1].tolist() == [expected] * 2
+    for angle, expected in ((np.pi / 2 - 1e-9, True), (np.pi / 2 + 1e-6, False)):
+        v = torch.tensor([cy + f * angle, cy - f * angle], dtype=F64)
+        pixels = torch.stack((torch.full_like(v, cx), v), -1)
+        assert pano.unproject(pixels)[1].tolist() == [expected] * 2
