@@ -7,6 +7,10 @@ than generated so that the list is reviewable, stays meaningful (a generated ``<
 a float comparison is mostly noise) and survives refactors: a snippet that moves stays found, a
 snippet that is rewritten shows up as stale instead of silently vanishing.
 
+``first`` names tests to try before the module's whole set: they are where the mutation is
+expected to show, so a caught mutation costs one small pytest run; when they pass, the whole
+set runs, so a wrong guess costs time, never a verdict.
+
 ``equivalent`` marks a mutation that no test can tell apart from the original, with the reason;
 it is still run (a test that catches it proves the reason wrong) but left out of the score.
 
@@ -29,6 +33,7 @@ class Mutation:
     description: str
     tests: tuple[str, ...] = ()
     equivalent: str = ""
+    first: tuple[str, ...] = ()
 
 
 _MODEL_TESTS = (
@@ -95,6 +100,7 @@ MUTATIONS: list[Mutation] = [
         "inverse = torch.rsqrt(mx * mx + my * my + 1)",
         "inverse = torch.rsqrt(mx * mx + my * my + 1e-3)",
         "pinhole rays normalised with the wrong length (a lost z = 1 term)",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "pinhole-mask-no-epsilon",
@@ -102,6 +108,7 @@ MUTATIONS: list[Mutation] = [
         "return (z > squared.sqrt_().mul_(epsilon(x.dtype))) & nonzero",
         "return (z > 0) & nonzero",
         "pinhole domain z > 0 without the relative epsilon: 1/z overflows next to the plane",
+        first=("tests/test_oracles.py::test_outputs_are_finite_next_to_the_z_zero_plane",),
     ),
     M(
         "ucm-mask-is-denominator",
@@ -109,6 +116,7 @@ MUTATIONS: list[Mutation] = [
         "high = torch.maximum(alpha, complement).detach()",
         "high = alpha.detach()",
         "unified projection mask alpha (z + d) > 0 below alpha = 0.5 (too wide: all but straight back)",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
         "ucm-mask-low-as-alpha",
@@ -116,6 +124,7 @@ MUTATIONS: list[Mutation] = [
         "low = torch.minimum(alpha, complement).detach()",
         "low = complement.detach()",
         "unified projection mask (1 - alpha)(z + d) > 0 below alpha = 0.5 (too wide)",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
         "ucm-unproject-basalt-radius",
@@ -123,6 +132,7 @@ MUTATIONS: list[Mutation] = [
         "valid = root_arg > 0",
         "valid = 1 - (2 * alpha - 1) * r2 * (1 - alpha) ** 2 > 0",
         "unprojection domain tested on the (1 - alpha)-scaled radius, Basalt's loose test",
+        first=("tests/test_roundtrip.py::test_ucm_mask_is_tighter_than_basalt",),
     ),
     M(
         "ucm-unproject-mz",
@@ -130,6 +140,7 @@ MUTATIONS: list[Mutation] = [
         "return (1 - alpha * alpha * r2) / (alpha * root + 1 - alpha), valid",
         "return (1 - alpha * r2) / (alpha * root + 1 - alpha), valid",
         "unified mz with alpha r^2 where alpha^2 r^2 belongs",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "ucm-project-norm-2d",
@@ -137,6 +148,7 @@ MUTATIONS: list[Mutation] = [
         "d, nonzero = nonzero_sqrt(sum_of_squares(x, y, z), tiny(x.dtype))",
         "d, nonzero = nonzero_sqrt(sum_of_squares(x, y), tiny(x.dtype))",
         "UCM projection with d = |(x, y)| instead of |P|",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "eucm-project-no-beta",
@@ -144,6 +156,7 @@ MUTATIONS: list[Mutation] = [
         "(beta * sum_of_squares(x, y)).add_(z * z)",
         "(sum_of_squares(x, y)).add_(z * z)",
         "EUCM projection ignores beta (projects as UCM)",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "eucm-unproject-no-beta",
@@ -151,6 +164,7 @@ MUTATIONS: list[Mutation] = [
         "mz, valid = unified_mz(alpha, beta * r2)",
         "mz, valid = unified_mz(alpha, r2)",
         "EUCM unprojection ignores beta in mz and in its domain",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "eucm-unproject-beta-in-norm",
@@ -158,6 +172,7 @@ MUTATIONS: list[Mutation] = [
         "inverse = torch.rsqrt(r2 + mz * mz)",
         "inverse = torch.rsqrt(beta * r2 + mz * mz)",
         "EUCM ray normalised with beta r^2 (the ray is (mx, my, mz), unscaled)",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "ds-unproject-no-s-positive",
@@ -165,6 +180,7 @@ MUTATIONS: list[Mutation] = [
         "valid = valid & (s > 0)",
         "valid = valid",
         "DS unprojection without its s > 0 condition (pixels that see nothing at xi = +-1)",
+        first=("tests/test_oracles.py::test_ds_unprojection_at_xi_plus_minus_one",),
     ),
     M(
         "ds-unproject-root",
@@ -172,6 +188,7 @@ MUTATIONS: list[Mutation] = [
         "root_arg = mz * mz + (1 - xi * xi) * r2",
         "root_arg = mz * mz + (1 - xi) * r2",
         "DS unprojection's discriminant with 1 - xi for 1 - xi^2",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "ds-unproject-shift-sign",
@@ -179,6 +196,7 @@ MUTATIONS: list[Mutation] = [
         "return s * mx, s * my, s * mz - xi, valid",
         "return s * mx, s * my, s * mz + xi, valid",
         "DS ray shifted the wrong way along z",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "ds-project-k-sign",
@@ -186,6 +204,7 @@ MUTATIONS: list[Mutation] = [
         "k = (xi * d1).add_(z)",
         "k = (xi * d1).sub_(z).neg_()",
         "DS second sphere shifted by -xi (k = z - xi d1)",
+        first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
         "kb4-mask-no-fold",
@@ -193,6 +212,7 @@ MUTATIONS: list[Mutation] = [
         "valid = nonzero & (theta < theta_max)",
         "valid = nonzero",
         "KB4 projection valid past the fold of d(theta)",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
         "kb4-poly-k4",
@@ -200,6 +220,7 @@ MUTATIONS: list[Mutation] = [
         "return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))",
         "return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k3)))",
         "KB4 polynomial with k3 in place of k4",
+        first=("tests/test_opencv_polynomial.py",),
     ),
     M(
         "kb4-few-iterations",
@@ -207,6 +228,7 @@ MUTATIONS: list[Mutation] = [
         "_iterations = 7",
         "_iterations = 1",
         "KB4 unprojection stops after one Newton step",
+        first=("tests/test_roundtrip.py::test_project_of_unproject_is_the_pixel",),
     ),
     M(
         "kb4-slope",
@@ -214,6 +236,7 @@ MUTATIONS: list[Mutation] = [
         "return 1 + theta2 * (3 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
         "return 1 + theta2 * (2 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
         "KB4's d'(theta) with 2 k1 for 3 k1 (Newton's steps and the implicit gradient)",
+        first=("tests/test_gradients.py::test_gradcheck_unproject",),
     ),
     M(
         "radtan-distort-p2",
@@ -221,6 +244,7 @@ MUTATIONS: list[Mutation] = [
         "mx = x * radial + 2 * p1 * xy + p2 * (s + 2 * xx)",
         "mx = x * radial + 2 * p1 * xy + p2 * (s + 2 * yy)",
         "RadTan tangential term p2 (r^2 + 2 y^2) where OpenCV has r^2 + 2 x^2",
+        first=("tests/test_opencv_polynomial.py",),
     ),
     M(
         "radtan-flip-odd",
@@ -228,6 +252,7 @@ MUTATIONS: list[Mutation] = [
         'odd_under_flip = {"x": ("p2",), "y": ("p1",)}',
         'odd_under_flip = {"x": ("p1",), "y": ("p2",)}',
         "RadTan's mirror flips the wrong tangential coefficient",
+        first=("tests/test_camera.py::test_flip_mirrors_the_image",),
     ),
     M(
         "radtan-mask-no-disk",
@@ -235,6 +260,7 @@ MUTATIONS: list[Mutation] = [
         "valid = forward & inside",
         "valid = forward",
         "RadTan projection valid outside the disk where the distortion is one-to-one",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
         "cylindrical-unproject-range",
@@ -242,6 +268,7 @@ MUTATIONS: list[Mutation] = [
         "valid = mx.abs() <= math.pi",
         "valid = mx.abs() <= 2 * math.pi",
         "cylinder unprojection accepts longitudes past +-pi",
+        first=("tests/test_edges.py::test_panorama_domains_end_at_their_angles",),
     ),
     M(
         "equirect-latitude-range",
@@ -249,6 +276,7 @@ MUTATIONS: list[Mutation] = [
         "valid = (mx.abs() <= math.pi) & (my.abs() <= math.pi / 2)",
         "valid = (mx.abs() <= math.pi) & (my.abs() <= math.pi)",
         "panorama unprojection accepts latitudes past the poles",
+        first=("tests/test_edges.py::test_panorama_domains_end_at_their_angles",),
     ),
     # -- base.py: drivers, dtypes, checks, image-plane transforms --------------------------------
     M(
@@ -257,6 +285,7 @@ MUTATIONS: list[Mutation] = [
         "compute = torch.float32 if out_dtype in _HALF_DTYPES else out_dtype",
         "compute = out_dtype",
         "float16 / bfloat16 inputs computed in half precision instead of float32",
+        first=("tests/test_oracles.py::test_half_inputs_are_computed_in_float32",),
     ),
     M(
         "dtype-not-promoted",
@@ -264,6 +293,7 @@ MUTATIONS: list[Mutation] = [
         "out_dtype = torch.promote_types(self._params.dtype, inputs.dtype)",
         "out_dtype = inputs.dtype",
         "results in the input's dtype, not the promoted dtype of camera and input",
+        first=("tests/test_batching.py::test_dtypes",),
     ),
     M(
         "broadcast-shared-points",
@@ -271,6 +301,7 @@ MUTATIONS: list[Mutation] = [
         "        if leading > len(batch):\n            sample_dims",
         "        if leading >= len(batch):\n            sample_dims",
         "(N, 3) points for a (B,) camera batch read as per-camera points, not a shared set",
+        first=("tests/test_batching.py::test_batch_of_cameras_shares_one_point_set",),
     ),
     M(
         "bound-open-swapped",
@@ -278,6 +309,7 @@ MUTATIONS: list[Mutation] = [
         "bad |= values <= self.low if self.low_open else values < self.low",
         "bad |= values < self.low if self.low_open else values <= self.low",
         "open and closed lower bounds swapped (beta = 0 accepted, alpha = 0 refused)",
+        first=("tests/test_errors.py",),
     ),
     M(
         "bound-nan-accepted",
@@ -285,6 +317,7 @@ MUTATIONS: list[Mutation] = [
         "bad = ~torch.isfinite(values)",
         "bad = torch.zeros_like(values, dtype=torch.bool)",
         "parameter checks let NaN and inf through",
+        first=("tests/test_errors.py",),
     ),
     M(
         "scale-no-centre-offset",
@@ -292,6 +325,7 @@ MUTATIONS: list[Mutation] = [
         "offsets = p.new_tensor([0.0, 0.0, 0.5 * (sx - 1), 0.5 * (sy - 1)])",
         "offsets = p.new_tensor([0.0, 0.0, 0.0, 0.0])",
         "resize with c' = s c instead of the pixel-centre rule s (c + 0.5) - 0.5",
+        first=("tests/test_camera.py::test_scaling_follows_the_pixel_centre_convention",),
     ),
     M(
         "flip-width-not-minus-one",
@@ -299,6 +333,7 @@ MUTATIONS: list[Mutation] = [
         "offset = p.new_tensor([extent - 1.0 if i == index else 0.0 for i in range(p.shape[-1])])",
         "offset = p.new_tensor([extent - 0.0 if i == index else 0.0 for i in range(p.shape[-1])])",
         "horizontal flip with cx' = W - cx instead of W - 1 - cx",
+        first=("tests/test_camera.py::test_flip_mirrors_the_image",),
     ),
     M(
         "crop-sign",
@@ -306,6 +341,7 @@ MUTATIONS: list[Mutation] = [
         "torch.cat((p[..., :4] - shift, p[..., 4:]), -1), new)",
         "torch.cat((p[..., :4] + shift, p[..., 4:]), -1), new)",
         "crop moves the principal point the wrong way",
+        first=("tests/test_camera.py::test_crop_shifts_pixels",),
     ),
     M(
         "unproject-depth-no-forward",
@@ -313,6 +349,9 @@ MUTATIONS: list[Mutation] = [
         "            forward = rays[..., 2] > epsilon(rays.dtype)\n            scale = safe_divide(depth, rays[..., 2], forward)",
         "            forward = rays[..., 2] > -1.0\n            scale = safe_divide(depth, rays[..., 2], forward)",
         "z-depth lifting accepts rays with no positive z",
+        first=(
+            "tests/test_camera.py::test_range_depth_works_past_ninety_degrees_and_z_depth_refuses",
+        ),
     ),
     M(
         "project-depth-no-positive",
@@ -320,6 +359,9 @@ MUTATIONS: list[Mutation] = [
         "valid = valid & (depth > 0)",
         "valid = valid",
         "z-depth of points behind the camera reported valid",
+        first=(
+            "tests/test_camera.py::test_range_depth_works_past_ninety_degrees_and_z_depth_refuses",
+        ),
     ),
     M(
         "in-image-open-edge",
@@ -327,6 +369,7 @@ MUTATIONS: list[Mutation] = [
         "return (u >= low) & (u <= width - 0.5 - margin)",
         "return (u >= low) & (u < width - 0.5 - margin)",
         "in_image excludes the right edge of the last pixel",
+        first=("tests/test_camera.py::test_in_image_uses_the_pixel_edges",),
     ),
     M(
         "chunks-overwrite",
@@ -334,6 +377,7 @@ MUTATIONS: list[Mutation] = [
         "        valid.narrow(at, start, length).copy_(mask)\n        start += length",
         "        valid.narrow(at, start, length).copy_(mask)\n        start += 0",
         "chunked evaluation writes every piece into the first slice",
+        first=("tests/test_fast_paths.py",),
     ),
     M(
         "pixels-grad-cx",
@@ -341,6 +385,7 @@ MUTATIONS: list[Mutation] = [
         "grads[4 + i] = g.sum_to_size(ctx.shapes[i])",
         "grads[4 + i] = (0 * g).sum_to_size(ctx.shapes[i])",
         "no gradient reaches the principal point",
+        first=("tests/test_gradients.py::test_gradcheck_project",),
     ),
     # -- rectify ---------------------------------------------------------------------------------
     M(
@@ -349,6 +394,7 @@ MUTATIONS: list[Mutation] = [
         "        valid = valid & src.in_image(pixels)\n    pixels = torch.where",
         "        valid = valid\n    pixels = torch.where",
         "source_pixels marks rays that land outside the source image valid",
+        first=("tests/test_rectify.py::test_cv2_remap_and_grid_sample_render_the_same_image",),
     ),
     M(
         "rectify-grid-align-corners",
@@ -356,6 +402,7 @@ MUTATIONS: list[Mutation] = [
         "grid = (2 * pixels + 1) / pixels.new_tensor([width, height]) - 1",
         "grid = 2 * pixels / pixels.new_tensor([width - 1, height - 1]) - 1",
         "grid normalised for align_corners=True (W - 1) while sampled with align_corners=False",
+        first=("tests/test_rectify.py::test_cv2_remap_and_grid_sample_render_the_same_image",),
     ),
     M(
         "rectify-rotation-transposed",
@@ -363,6 +410,7 @@ MUTATIONS: list[Mutation] = [
         "x, y, z = (R[0, i] * x + R[1, i] * y + R[2, i] * z for i in range(3))",
         "x, y, z = (R[i, 0] * x + R[i, 1] * y + R[i, 2] * z for i in range(3))",
         "remap maps rotate destination rays by R instead of R^T",
+        first=("tests/test_rectify.py::test_perspective_maps_equal_opencv_omnidir",),
     ),
     M(
         "pinhole-for-balance-reversed",
@@ -370,6 +418,7 @@ MUTATIONS: list[Mutation] = [
         "focal = (1 - balance) * focal_inner + balance * focal_outer",
         "focal = balance * focal_inner + (1 - balance) * focal_outer",
         "pinhole_for's balance runs backwards",
+        first=("tests/test_rectify.py::test_pinhole_for_a_balance",),
     ),
     M(
         "pinhole-for-fov-full-width",
@@ -377,6 +426,7 @@ MUTATIONS: list[Mutation] = [
         "focal = (width / 2) / math.tan(math.radians(fov) / 2)",
         "focal = width / math.tan(math.radians(fov) / 2)",
         "pinhole_for(fov=) uses the full width where the half width belongs",
+        first=("tests/test_rectify.py::test_pinhole_for_a_field_of_view",),
     ),
     # -- convert ---------------------------------------------------------------------------------
     M(
@@ -385,6 +435,7 @@ MUTATIONS: list[Mutation] = [
         "max=worst,",
         "max=rms,",
         "FitReport.max reports the RMS",
+        first=("tests/test_oracles.py::test_fit_report_of_ds_to_ucm_recomputed",),
     ),
     M(
         "fit-report-rms-over-all",
@@ -392,6 +443,7 @@ MUTATIONS: list[Mutation] = [
         "count = fitted.sum(-1).clamp(min=1)",
         "count = keep.sum(-1).clamp(min=1)",
         "FitReport.rms divides by every source pixel, fitted or not",
+        first=("tests/test_oracles.py::test_fit_report_of_a_fisheye_to_a_pinhole_recomputed",),
     ),
     M(
         "fit-report-coverage-ignores-image",
@@ -399,6 +451,7 @@ MUTATIONS: list[Mutation] = [
         "covered = keep & ok & result.in_image(projected, size)",
         "covered = keep & ok",
         "FitReport.coverage counts rays the target projects outside the image",
+        first=("tests/test_oracles.py::test_fit_report_of_a_fisheye_to_a_pinhole_recomputed",),
     ),
     M(
         "fit-max-angle-degrees",
@@ -406,6 +459,7 @@ MUTATIONS: list[Mutation] = [
         "keep = keep & (rays[..., 2] >= math.cos(math.radians(max_angle)))",
         "keep = keep & (rays[..., 2] >= math.cos(max_angle))",
         "fit(max_angle=) takes degrees as radians",
+        first=("tests/test_oracles.py::test_fit_report_of_a_fisheye_to_a_pinhole_recomputed",),
     ),
     M(
         "mapping-error-no-rotation",
@@ -413,6 +467,7 @@ MUTATIONS: list[Mutation] = [
         "rotation = _align(rays_a, rays_b, both.to(torch.float64))",
         "rotation = torch.eye(3, dtype=torch.float64).expand(*rays_a.shape[:-2], 3, 3)",
         "mapping error without the aligning rotation",
+        first=("tests/test_convert.py::test_mapping_error_compensates_rotations",),
     ),
     M(
         "embed-ds-pinhole-condition",
@@ -420,6 +475,7 @@ MUTATIONS: list[Mutation] = [
         '("ds", "pinhole"): (_zero([0, 1]), lambda e: e[..., :0]),',
         '("ds", "pinhole"): (_zero([0]), lambda e: e[..., :0]),',
         "DS embedded as a pinhole whenever xi = 0, whatever alpha",
+        first=("tests/test_oracles.py::test_an_embedding_that_exists_is_exact",),
     ),
     M(
         "to-omnidir-xi",
@@ -427,6 +483,7 @@ MUTATIONS: list[Mutation] = [
         "return K, alpha / (1 - alpha)",
         "return K, alpha / (1 + alpha)",
         "UCM to Mei with the wrong xi",
+        first=("tests/test_convert.py::test_omnidir_round_trip_and_oracle",),
     ),
     # -- io ----------------------------------------------------------------------------------------
     M(
@@ -435,6 +492,7 @@ MUTATIONS: list[Mutation] = [
         '"alpha": xi / (1 + xi),',
         '"alpha": xi,',
         "Kalibr omni read with alpha = xi",
+        first=("tests/test_io.py::test_kalibr_omni_is_ucm",),
     ),
     M(
         "kalibr-ds-order",
@@ -442,6 +500,7 @@ MUTATIONS: list[Mutation] = [
         '_Form("ds", ("xi", "alpha", "fu", "fv", "pu", "pv"), (), *_PLAIN)',
         '_Form("ds", ("alpha", "xi", "fu", "fv", "pu", "pv"), (), *_PLAIN)',
         "Kalibr DS intrinsics read in the wrong order",
+        first=("tests/test_io.py::test_kalibr_ds_camchain_equals_basalt_file",),
     ),
     M(
         "kalibr-radtan-names",
@@ -449,6 +508,7 @@ MUTATIONS: list[Mutation] = [
         '_RADTAN = _renamed({**_KALIBR_LINEAR, "r1": "p1", "r2": "p2"})',
         '_RADTAN = _renamed({**_KALIBR_LINEAR, "r1": "p2", "r2": "p1"})',
         "Kalibr radtan's r1, r2 swapped",
+        first=("tests/test_io.py::test_kalibr_radtan_matches_opencv",),
     ),
     M(
         "io-build-unchecked",
@@ -456,6 +516,7 @@ MUTATIONS: list[Mutation] = [
         "cameras.append(camera.model.from_params(params, camera.size))",
         "cameras.append(camera.model.from_params(params, camera.size, check=False))",
         "a file with parameters out of bounds loads",
+        first=("tests/test_io.py::test_a_bad_second_camera_loads_nothing",),
     ),
     M(
         "io-kalibr-drops-camera-metadata",
@@ -463,6 +524,7 @@ MUTATIONS: list[Mutation] = [
         '                "a Kalibr camchain",\n            )\n            entry.update(metadata.cameras[index])',
         '                "a Kalibr camchain",\n            )',
         "the Kalibr writer drops each camera's own fields",
+        first=("tests/test_io.py::test_kalibr_metadata_round_trips_unchanged",),
     ),
     M(
         "io-size-zero",
@@ -470,6 +532,7 @@ MUTATIONS: list[Mutation] = [
         "if isinstance(item, bool) or not isinstance(item, int) or item <= 0:",
         "if isinstance(item, bool) or not isinstance(item, int) or item < 0:",
         "a resolution of 0 pixels passes the reader's check",
+        first=("tests/test_edges.py::test_resolution_of_zero_pixels_is_named",),
     ),
     M(
         "io-basalt-writer-order",
@@ -477,6 +540,7 @@ MUTATIONS: list[Mutation] = [
         '    value0["intrinsics"] = intrinsics\n    value0["resolution"] = resolution',
         '    value0["resolution"] = resolution\n    value0["intrinsics"] = intrinsics',
         "Basalt files written with the fields in another order than Basalt's",
+        first=("tests/test_io.py::test_basalt_file_saved_again_is_identical",),
     ),
     # -- cli ---------------------------------------------------------------------------------------
     M(
@@ -485,6 +549,7 @@ MUTATIONS: list[Mutation] = [
         "if float(widest.fx) >= float(capped.fx):",
         "if float(widest.fx) <= float(capped.fx):",
         "the default rectification picks the wrong one of --balance 0 and --fov 90",
+        first=("tests/test_cli.py::test_rectify_writes_maps_cv2_remap_takes",),
     ),
     M(
         "cli-size-limit",
@@ -492,6 +557,7 @@ MUTATIONS: list[Mutation] = [
         "if max(width, height) >= _MAX_SIDE:",
         "if max(width, height) > _MAX_SIDE:",
         "--size accepts 32767 pixels, which cv2.remap refuses",
+        first=("tests/test_edges.py::test_size_limit_is_cv2_remaps",),
     ),
     M(
         "cli-balance-one-refused",
@@ -499,6 +565,7 @@ MUTATIONS: list[Mutation] = [
         'type=_number(0, 1, what="a balance"),',
         'type=_number(0, 1, high_open=True, what="a balance"),',
         "--balance 1 refused",
+        first=("tests/test_edges.py::test_balance_takes_both_ends",),
     ),
     M(
         "cli-keeps-metadata-across-formats",
@@ -506,6 +573,7 @@ MUTATIONS: list[Mutation] = [
         "keep = metadata.format == args.format",
         "keep = True",
         "convert hands the input's metadata to a writer of another format",
+        first=("tests/test_cli.py::test_convert_keeps_kalibr_metadata_in_kalibr",),
     ),
     M(
         "cli-exit-status",
@@ -513,6 +581,7 @@ MUTATIONS: list[Mutation] = [
         '        print(f"unicam: error: {_one_line(error)}", file=sys.stderr)\n        return 2',
         '        print(f"unicam: error: {_one_line(error)}", file=sys.stderr)\n        return 1',
         "errors exit with status 1 instead of the documented 2",
+        first=("tests/test_edges.py::test_camera_index_one_past_the_last",),
     ),
     M(
         "cli-camera-index",
@@ -520,6 +589,7 @@ MUTATIONS: list[Mutation] = [
         "if index >= len(cameras):",
         "if index > len(cameras):",
         "--camera N with N cameras is not refused cleanly (an IndexError)",
+        first=("tests/test_edges.py::test_camera_index_one_past_the_last",),
     ),
     # -- warp --------------------------------------------------------------------------------------
     M(
@@ -528,6 +598,7 @@ MUTATIONS: list[Mutation] = [
         "        valid = valid_target & positive",
         "        valid = positive",
         "the warp (range depth) ignores the target camera's validity mask",
+        first=("tests/test_oracles.py::test_warp_mask_is_the_target_domain",),
     ),
     M(
         "warp-target-mask-z",
@@ -535,6 +606,7 @@ MUTATIONS: list[Mutation] = [
         "valid = valid_target & forward & positive",
         "valid = forward & positive",
         "the warp (z-depth) ignores the target camera's validity mask",
+        first=("tests/test_oracles.py::test_warp_mask_is_the_target_domain",),
     ),
     M(
         "warp-normalise-w-minus-one",
@@ -542,6 +614,7 @@ MUTATIONS: list[Mutation] = [
         "scale_uv = projected.new_tensor([2.0 / size[0], 2.0 / size[1]])",
         "scale_uv = projected.new_tensor([2.0 / (size[0] - 1), 2.0 / (size[1] - 1)])",
         "grid normalised by W - 1 in one place and W in another",
+        first=("tests/test_oracles.py::test_lateral_move_shifts_every_pixel_by_f_tx_over_d",),
     ),
     M(
         "warp-translation-sign",
@@ -549,6 +622,7 @@ MUTATIONS: list[Mutation] = [
         "moved = (R @ points[..., None])[..., 0] + t",
         "moved = (R @ points[..., None])[..., 0] - t",
         "the pose's translation applied the wrong way",
+        first=("tests/test_oracles.py::test_lateral_move_shifts_every_pixel_by_f_tx_over_d",),
     ),
     M(
         "warp-target-size-for-source",
@@ -556,6 +630,7 @@ MUTATIONS: list[Mutation] = [
         "inside = source.in_image(projected, size)",
         "inside = source.in_image(projected, (width, height))",
         "the source image tested with the target image's size",
+        first=("tests/test_oracles.py::test_pinhole_warp_of_a_plane_is_the_closed_form",),
     ),
     M(
         "warp-min-depth-ignored",
@@ -563,6 +638,7 @@ MUTATIONS: list[Mutation] = [
         "positive = d > min_depth",
         "positive = d > 0",
         "depths at or below min_depth count as valid",
+        first=("tests/test_oracles.py::test_plane_warp_min_depth_is_a_strict_limit",),
     ),
     # -- learn -------------------------------------------------------------------------------------
     M(
@@ -571,6 +647,7 @@ MUTATIONS: list[Mutation] = [
         "step.append(4 * s / width)",
         "step.append(s / width)",
         "interval parameters move 4x slower than their declared step",
+        first=("tests/test_learn.py::test_steps_per_parameter",),
     ),
     M(
         "learn-no-clamp",
@@ -578,6 +655,7 @@ MUTATIONS: list[Mutation] = [
         "interval = low + (high - low) * torch.sigmoid(z.clamp(-15.0, 15.0))",
         "interval = low + (high - low) * torch.sigmoid(z)",
         "float32 sigmoid may round onto the bound of an open interval",
+        first=("tests/test_edges.py::test_interval_parameters_stay_inside_open_bounds_in_float32",),
     ),
     M(
         "learn-flip-reversed",
@@ -585,6 +663,7 @@ MUTATIONS: list[Mutation] = [
         "params = torch.where(flip, flipped, params)",
         "params = torch.where(flip, params, flipped)",
         "CameraSet flips the intrinsics of the samples that were not mirrored",
+        first=("tests/test_learn.py::test_camera_set_batches_sequences_and_flips",),
     ),
     M(
         "learn-from-camera-no-resize",
@@ -592,6 +671,7 @@ MUTATIONS: list[Mutation] = [
         "        if camera.size is not None and camera.size != size:\n            camera = camera.resize(size)",
         "        if camera.size is not None and camera.size != size:\n            camera = camera.with_size(size)",
         "a prior of another size is relabelled instead of resized",
+        first=("tests/test_edges.py::test_prior_of_another_size_is_resized",),
     ),
     M(
         "learn-freeze-noop",
@@ -599,6 +679,7 @@ MUTATIONS: list[Mutation] = [
         "self.raw.requires_grad_(False)",
         "self.raw.requires_grad_(True)",
         "freeze() does not stop the learning",
+        first=("tests/test_learn.py::test_freeze_and_unfreeze",),
     ),
     # -- synthetic ---------------------------------------------------------------------------------
     M(
@@ -607,6 +688,9 @@ MUTATIONS: list[Mutation] = [
         "R = so3_exp(torch.stack((zero, yaw, zero), -1)) @ so3_exp(wobble)",
         "R = so3_exp(torch.stack((zero, yaw, zero), -1))",
         "the trajectory turns about the vertical axis only",
+        first=(
+            "tests/test_synthetic.py::test_trajectory_is_smooth_and_turns_about_all_three_axes",
+        ),
     ),
     M(
         "synthetic-subpixel-offset",
@@ -614,6 +698,7 @@ MUTATIONS: list[Mutation] = [
         "offsets = (torch.arange(supersample, dtype=dtype, device=device) + 0.5) / supersample - 0.5",
         "offsets = torch.arange(supersample, dtype=dtype, device=device) / supersample - 0.5",
         "supersamples offset by half a sub-pixel: every image shifted",
+        first=("tests/test_synthetic.py::test_depth_is_the_range_to_the_walls",),
     ),
     M(
         "synthetic-boxes-behind",
@@ -621,6 +706,7 @@ MUTATIONS: list[Mutation] = [
         "hit = (near <= far) & (near > 0) & (near < distance)",
         "hit = (near <= far) & (near < distance)",
         "rays hit boxes behind the camera",
+        first=("tests/test_synthetic.py",),
     ),
     M(
         "synthetic-depth-rotation",
@@ -628,6 +714,7 @@ MUTATIONS: list[Mutation] = [
         "distances.append(room.intersect(origin, flat_centre[start : start + _CHUNK] @ R.T)[0])",
         "distances.append(room.intersect(origin, flat_centre[start : start + _CHUNK] @ R)[0])",
         "depth cast along rays rotated by R^T instead of R",
+        first=("tests/test_warp.py::test_true_depth_and_pose_reproduce_the_target",),
     ),
     # -- the trainer: resume and flips --------------------------------------------------------------
     M(
@@ -636,6 +723,7 @@ MUTATIONS: list[Mutation] = [
         '        scheduler.load_state_dict(state["scheduler"])\n',
         "",
         "--resume skips the learning-rate scheduler's state",
+        first=("tests/test_trainer.py::test_loss_falls_nothing_nan_and_resume_is_exact",),
     ),
     M(
         "trainer-resume-no-optimiser",
@@ -643,6 +731,7 @@ MUTATIONS: list[Mutation] = [
         '        optimiser.load_state_dict(state["optimiser"])\n',
         "",
         "--resume skips the optimiser's state (Adam's moments)",
+        first=("tests/test_trainer.py::test_loss_falls_nothing_nan_and_resume_is_exact",),
     ),
     M(
         "trainer-resume-unseeded-epoch",
@@ -650,6 +739,7 @@ MUTATIONS: list[Mutation] = [
         "        torch.manual_seed(args.seed * 100_003 + epoch)\n",
         "",
         "an epoch's random draws do not follow from (seed, epoch): resuming is not exact",
+        first=("tests/test_trainer.py::test_loss_falls_nothing_nan_and_resume_is_exact",),
     ),
     M(
         "trainer-flip-keeps-intrinsics",
@@ -657,6 +747,7 @@ MUTATIONS: list[Mutation] = [
         "cameras = camera_set.batch([names[i] for i, _ in chosen], flip=flip)",
         "cameras = camera_set.batch([names[i] for i, _ in chosen])",
         "flipped images trained with unflipped intrinsics (the published code's defect)",
+        first=("tests/test_trainer.py::test_mirrored_samples_train_with_the_mirrored_camera",),
     ),
     M(
         "trainer-oracle-pose-unmirrored",
@@ -664,6 +755,9 @@ MUTATIONS: list[Mutation] = [
         "T = torch.where(flip.cpu()[:, None, None], M @ T @ M, T)",
         "T = T",
         "--oracle pose leaves the true poses of mirrored samples unmirrored",
+        first=(
+            "tests/test_trainer.py::test_oracle_poses_of_mirrored_samples_warp_the_mirrored_frames",
+        ),
     ),
     M(
         "trainer-depth-range",
@@ -671,5 +765,6 @@ MUTATIONS: list[Mutation] = [
         "return 1 / (low + (high - low) * disparity)",
         "return 1 / (high + (low - high) * disparity)",
         "disparity 1 maps to the far end of the depth range",
+        first=("tests/test_trainer.py::test_disparity_spans_the_depth_range",),
     ),
 ]

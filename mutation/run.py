@@ -81,7 +81,9 @@ def tests_for(mutation: Mutation) -> list[str]:
 
 
 def missing_test_paths(root: Path) -> list[str]:
-    named = {t.split("::")[0] for m in MUTATIONS for t in (m.tests or TESTS.get(m.file, ()))}
+    named = {
+        t.split("::")[0] for m in MUTATIONS for t in (*m.first, *(m.tests or TESTS.get(m.file, ())))
+    }
     return sorted(path for path in named if not (root / path).exists())
 
 
@@ -158,12 +160,12 @@ def run_tests(copy: Path, tests: list[str], timeout: float) -> tuple[str, str, f
     tail = "\n".join(output.splitlines()[-15:])
     if done.returncode == 0:
         return "passed", "", seconds, tail
+    if done.returncode in (4, 5):  # a usage error (a test id that is not there) or no test
+        return "error", f"(pytest exit {done.returncode}: usage error or no test)", seconds, tail
     for line in output.splitlines():
         match = _SUMMARY.match(line)
         if match:
             return "failed", match[2], seconds, tail
-    if done.returncode == 5:
-        return "error", "(pytest collected no test)", seconds, tail
     return "failed", f"(pytest exit {done.returncode})", seconds, tail
 
 
@@ -180,7 +182,12 @@ def mutate_and_test(mutation: Mutation, copy: Path, timeout: float) -> Result:
         return result
     path.write_text(original.replace(mutation.original, mutation.replacement))
     try:
-        status, first, seconds, tail = run_tests(copy, tests, timeout)
+        status, first, seconds, tail = "passed", "", 0.0, ""
+        if mutation.first:  # where it should show: a small run, the whole set only if it passes
+            status, first, seconds, tail = run_tests(copy, list(mutation.first), timeout)
+        if status == "passed":
+            status, first, more, tail = run_tests(copy, tests, timeout)
+            seconds += more
     finally:
         path.write_text(original)
     result.seconds = round(seconds, 1)
@@ -320,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
         stale = [m for m in chosen if occurrences(m, copies[0]) != 1]
         live = [m for m in chosen if m not in stale]
         if live and not args.no_baseline:
-            union = list(dict.fromkeys(t for m in live for t in tests_for(m)))
+            union = list(dict.fromkeys(t for m in live for t in (*m.first, *tests_for(m))))
             baseline(copies[0], union, max(args.timeout, 3600.0))
         results: dict[str, Result] = {}
         for m in stale:
@@ -328,7 +335,8 @@ def main(argv: list[str] | None = None) -> int:
         free = list(copies)
         with concurrent.futures.ThreadPoolExecutor(len(copies)) as pool:
             pending = {}
-            queue = list(live)
+            # the trainer's tests take minutes: start those first so the run ends sooner
+            queue = sorted(live, key=lambda m: "trainer" not in " ".join((*m.first, *tests_for(m))))
             while queue or pending:
                 while queue and free:
                     m = queue.pop(0)

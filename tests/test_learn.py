@@ -197,9 +197,15 @@ def recover(model, size, frames, steps, seed=0):
     return float(mapping_error(start, truth)), float(mapping_error(learnable.camera(), truth))
 
 
+# Measured (mutation/thresholds.py; 1 and 2 threads, ATEN_CPU_CAPABILITY default, avx2 and
+# this machine's avx512, which agree to 1e-5 relative): after 70 steps UCM 0.0749 px, EUCM
+# 0.0573 px, DS 0.0968 px, the last 3 % under the 0.1 px bound; DS gets 100 steps (0.028 px).
+RECOVERY_STEPS = {"ucm": 70, "eucm": 70, "ds": 100}
+
+
 @pytest.mark.parametrize("model", ["ucm", "eucm", "ds"])
 def test_intrinsics_alone_recover_the_camera(model):
-    before, after = recover(model, (96, 64), frames=10, steps=70)
+    before, after = recover(model, (96, 64), frames=10, steps=RECOVERY_STEPS[model])
     assert before > 2.5
     assert after < 0.1, (model, after)
 

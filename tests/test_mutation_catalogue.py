@@ -51,5 +51,7 @@ def test_mutation_is_live(mutation):
     assert mutation.replacement != mutation.original
     compile(source.replace(mutation.original, mutation.replacement), mutation.file, "exec")
     tests = mutation.tests or CATALOGUE.TESTS[mutation.file]
-    for path in tests:
-        assert (ROOT / path.split("::")[0]).exists(), f"{mutation.id}: no {path}"
+    for path in (*mutation.first, *tests):
+        file, _, name = path.partition("::")
+        assert (ROOT / file).exists(), f"{mutation.id}: no {file}"
+        assert not name or f"def {name}(" in (ROOT / file).read_text(), f"{mutation.id}: {path}"
