@@ -213,7 +213,7 @@ def parser() -> argparse.ArgumentParser:
         "mutate",
         help="mutation testing: plant each bug of mutation/catalogue.py in a temporary copy of "
         "the repository, run the tests of the mutated module, report caught / survived / stale "
-        "(about 30 minutes; --only ID, --module FILE or --sample N for less); extra arguments "
+        "(an hour or more on 2 cores; --only ID, --module FILE or --sample N for less); extra arguments "
         "go to mutation/run.py (see dev.py mutate --help)",
         description="Run mutation/run.py with the venv's python: for each mutation of "
         "mutation/catalogue.py (a file, an exact snippet, its replacement, the bug it stands "

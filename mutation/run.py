@@ -16,7 +16,7 @@ the original back. A mutation is
 Before the mutations, every test path they use runs once on the unmutated copy (the baseline):
 a test that fails there would make every mutation look caught, so the run stops.
 
-    python3 dev.py mutate                     # the whole catalogue (about 30 minutes on 2 cores)
+    python3 dev.py mutate                     # the whole catalogue (an hour or more on 2 cores)
     python3 dev.py mutate --only warp-target-mask fit-report-max
     python3 dev.py mutate --module unicam/convert.py --jobs 2
     python3 dev.py mutate --sample 6 --seed 1 # a random sample, as a quick check
