@@ -467,7 +467,7 @@ MUTATIONS: list[Mutation] = [
         "rotation = _align(rays_a, rays_b, both.to(torch.float64))",
         "rotation = torch.eye(3, dtype=torch.float64).expand(*rays_a.shape[:-2], 3, 3)",
         "mapping error without the aligning rotation",
-        first=("tests/test_convert.py::test_mapping_error_compensates_rotations",),
+        first=("tests/test_oracles.py::test_mapping_error_does_not_depend_on_a_large_rotation",),
     ),
     M(
         "embed-ds-pinhole-condition",
@@ -606,7 +606,7 @@ MUTATIONS: list[Mutation] = [
         "valid = valid_target & forward & positive",
         "valid = forward & positive",
         "the warp (z-depth) ignores the target camera's validity mask",
-        first=("tests/test_oracles.py::test_warp_mask_is_the_target_domain",),
+        first=("tests/test_oracles.py::test_warp_z_mask_is_the_ds_target_domain",),
     ),
     M(
         "warp-normalise-w-minus-one",

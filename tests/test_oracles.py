@@ -388,3 +388,37 @@ def test_outputs_are_finite_next_to_the_z_zero_plane(spec, dtype):
 
 def test_every_registered_model_has_a_spec():
     assert sorted(MODELS) == sorted(SPEC_IDS)
+
+
+def test_warp_z_mask_is_the_ds_target_domain():
+    """A DS target with xi < 0 behind a short focal length: outside its circle
+    r^2 < 1 / (2 alpha - 1) some rays still have z > 0 (z = s mz - xi), so only the target's own
+    mask keeps those pixels out of a z-depth warp."""
+    f, cx, cy, xi, alpha = 14.0, 23.5, 15.5, -0.6, 0.8
+    camera = DS(f, f, cx, cy, xi, alpha, size=(48, 32), dtype=F64)
+    v, u = np.meshgrid(np.arange(32.0), np.arange(48.0), indexing="ij")
+    mx, my = (u - cx) / f, (v - cy) / f
+    r2 = mx * mx + my * my
+    root_arg = 1 - (2 * alpha - 1) * r2
+    inside = root_arg > 0
+    mz = (1 - alpha**2 * r2) / (alpha * np.sqrt(np.where(inside, root_arg, 1.0)) + 1 - alpha)
+    s = (mz * xi + np.sqrt(mz**2 + (1 - xi**2) * r2)) / (mz**2 + r2)
+    z = s * mz - xi
+    expected = inside & (z > 0)
+    assert 0.2 < expected.mean() < 0.9
+    depth = torch.full((1, 1, 32, 48), 2.0, dtype=F64)
+    _, valid = warp_grid(depth, torch.eye(4), camera, camera, kind="z")
+    clear = (np.abs(root_arg) > 1e-6) & (np.abs(z) > 1e-6)
+    assert np.array_equal(valid[0, 0].numpy()[clear], expected[clear])
+
+
+def test_mapping_error_does_not_depend_on_a_large_rotation():
+    """mapping_error's R is compensated like any other rotation, however large: turned by 100
+    degrees, a camera's rays leave its own field of view, so only an alignment that starts
+    from the best rotation (Kabsch), not from the identity, can find them again."""
+    from unicam.convert import mapping_error, so3_exp
+
+    camera = EUCM(460.76, 459.41, 365.89, 249.33, 0.59, 1.13, size=(752, 480), dtype=F64)
+    for omega in ([1.75, 0.0, 0.0], [0.0, -1.2, 0.9]):
+        R = so3_exp(torch.tensor(omega, dtype=F64))
+        assert float(mapping_error(camera, camera, R=R, step=16)) < 1e-7
