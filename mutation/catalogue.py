@@ -714,7 +714,7 @@ MUTATIONS: list[Mutation] = [
         "distances.append(room.intersect(origin, flat_centre[start : start + _CHUNK] @ R.T)[0])",
         "distances.append(room.intersect(origin, flat_centre[start : start + _CHUNK] @ R)[0])",
         "depth cast along rays rotated by R^T instead of R",
-        first=("tests/test_warp.py::test_true_depth_and_pose_reproduce_the_target",),
+        first=("tests/test_edges.py::test_depth_of_a_turned_camera_is_the_range_to_the_walls",),
     ),
     # -- the trainer: resume and flips --------------------------------------------------------------
     M(

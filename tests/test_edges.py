@@ -116,3 +116,29 @@ def test_panorama_domains_end_at_their_angles():
         v = torch.tensor([cy + f * angle, cy - f * angle], dtype=F64)
         pixels = torch.stack((torch.full_like(v, cx), v), -1)
         assert pano.unproject(pixels)[1].tolist() == [expected] * 2
+
+
+def test_depth_of_a_turned_camera_is_the_range_to_the_walls():
+    """Depth through a rotated camera (T_world_cam turns camera rays into the world by R):
+    the distance along R ray to the first wall of an empty room, by the slab formula here."""
+    from unicam import Pinhole
+    from unicam.convert import so3_exp
+    from unicam.synthetic import Room, render
+
+    half = np.array([4.0, 2.5, 3.0])
+    room = Room.generate(0, boxes=0, half=tuple(half))
+    camera = Pinhole(20.0, 20.0, 23.5, 15.5, size=(48, 32))
+    pose = torch.eye(4, dtype=F64)
+    pose[:3, :3] = so3_exp(torch.tensor([0.3, 0.9, -0.2], dtype=F64))
+    pose[:3, 3] = torch.tensor([0.5, -0.2, 1.0], dtype=F64)
+    _, depth, valid = render(camera, pose, room, supersample=1)
+    pixels = torch.tensor([[23.0, 15.0], [0.0, 0.0], [47.0, 31.0], [40.0, 5.0]])
+    rays, _ = camera.unproject(pixels)
+    world = rays.double().numpy() @ pose[:3, :3].numpy().T
+    origin = pose[:3, 3].numpy()
+    with np.errstate(divide="ignore"):
+        exits = np.maximum((half - origin) / world, (-half - origin) / world)
+    expected = exits.min(-1)
+    got = depth[0, pixels[:, 1].long(), pixels[:, 0].long()].double().numpy()
+    assert valid.all()
+    np.testing.assert_allclose(got, expected, rtol=1e-5)
