@@ -413,12 +413,16 @@ def test_warp_z_mask_is_the_ds_target_domain():
 
 
 def test_mapping_error_does_not_depend_on_a_large_rotation():
-    """mapping_error's R is compensated like any other rotation, however large: turned by 100
-    degrees, a camera's rays leave its own field of view, so only an alignment that starts
-    from the best rotation (Kabsch), not from the identity, can find them again."""
+    """mapping_error's R is compensated like any other rotation, however large. Two pinholes
+    (focal lengths 0.1 % apart): turned by 100 degrees, a's rays leave b's field of view, so
+    only an alignment that starts from the best rotation (Kabsch) fits every pixel; one that
+    starts from the identity fits the few b still sees (0.19 px instead of 0.26 px)."""
     from unicam.convert import mapping_error, so3_exp
 
-    camera = EUCM(460.76, 459.41, 365.89, 249.33, 0.59, 1.13, size=(752, 480), dtype=F64)
-    for omega in ([1.75, 0.0, 0.0], [0.0, -1.2, 0.9]):
+    a = Pinhole(400.0, 400.0, 375.5, 239.5, size=(752, 480), dtype=F64)
+    b = Pinhole(400.4, 400.4, 375.5, 239.5, size=(752, 480), dtype=F64)
+    plain = float(mapping_error(a, b, step=16))
+    assert plain > 0.2
+    for omega in ([1.75, 0.0, 0.0], [0.0, 0.0, 2.5]):
         R = so3_exp(torch.tensor(omega, dtype=F64))
-        assert float(mapping_error(camera, camera, R=R, step=16)) < 1e-7
+        assert float(mapping_error(a, b, R=R, step=16)) == pytest.approx(plain, rel=1e-9)
