@@ -85,7 +85,8 @@ def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
     )
     assert a["scheduler"] == b["scheduler"] and a["scheduler"]["last_epoch"] == 3
     lrs = [group["lr"] for group in a["optimiser"]["param_groups"]]
-    assert lrs == [group["lr"] for group in b["optimiser"]["param_groups"]] == [2.5e-4, 0.0005]
+    # --lr 1e-3 and --lr-intrinsics 1e-3, each halved once (after epoch 2)
+    assert lrs == [group["lr"] for group in b["optimiser"]["param_groups"]] == [5e-4, 5e-4]
 
 
 def test_non_finite_loss_stops_and_keeps_the_checkpoint(sequence, tmp_path, monkeypatch):
