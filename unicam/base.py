@@ -517,14 +517,38 @@ class CameraModel:
     def check(self) -> None:
         """Raise ``ValueError`` naming the first parameter outside its bounds.
 
+        Under ``torch.compile`` the same test is compiled into the graph as an asynchronous
+        assertion (``torch._assert_async``), so building a camera inside a compiled function
+        neither breaks the graph nor waits for the device: on the CPU an out-of-bounds value
+        raises ``RuntimeError`` with the same message, less the value (not known when the
+        graph is traced), when the compiled function runs; on CUDA it is a device-side assert,
+        reported at the next synchronisation, after which CUDA's rule is that the process
+        must restart (ROCm builds of triton skip device asserts). Pass ``check=False`` to
+        ``from_params`` where the values are bounded by construction (``LearnableCamera``).
+
         Example:
             >>> from unicam import UCM
             >>> UCM(300., 300., 320., 240., alpha=1.5)
             Traceback (most recent call last):
             ...
             ValueError: UCM parameter alpha must be in [0, 1], got 1.5
+            >>> build = torch.compile(lambda p: UCM.from_params(p).params, fullgraph=True)
+            >>> build(torch.tensor([300., 300., 320., 240., 1.5]))
+            Traceback (most recent call last):
+            ...
+            RuntimeError: UCM parameter alpha must be in [0, 1]
         """
         params = self._params.detach()
+        if torch.compiler.is_compiling():
+            # A data-dependent `if` cannot be traced (and would be a host sync on a GPU):
+            # the test goes into the graph, one assertion per parameter so that the message
+            # names it.
+            for index, name in enumerate(self.param_names):
+                bound = self.bound(name)
+                ok = ~bound.outside(params[..., index]).any()
+                message = f"{type(self).__name__} parameter {name} must be {self._describe(bound)}"
+                torch._assert_async(ok, message)
+            return
         for index, name in enumerate(self.param_names):
             bound = self.bound(name)
             bad = bound.outside(params[..., index])
