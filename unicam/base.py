@@ -232,6 +232,11 @@ def pixels_from(
         >>> pixels_from(torch.tensor([0.5]), torch.tensor([2.0]), (one, one), (one, one), torch.float32)
         tensor([[1.5000, 3.0000]])
     """
+    if dtype in _HALF_DTYPES:
+        # saturated, not rounded to inf: a pixel far off the image is still a finite number
+        big = torch.finfo(dtype).max
+        pixels = torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), dim=-1)
+        return pixels.clamp(-big, big).to(dtype)
     if _plain():
         return torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), dim=-1).to(dtype)
     if _needs_grad(mx, my, *f, *c):
@@ -344,6 +349,194 @@ def evaluate(core, inputs: Tensor, params: Tensor, out_dtype: torch.dtype):
     return _pieces(core, *plan, out_dtype, inputs, params)
 
 
+# ------------------------------------------------------------------------------------------------
+# The whole finite range. A central camera sees a point's direction only: P and s P (s > 0)
+# project alike. So a point can be scaled by a power of two, which is exact, until squares of
+# its coordinates neither overflow nor underflow; the projection of the scaled point is the
+# projection of the point, computed without losing a bit. Eager code on the CPU does so only
+# where it is needed (the models mark a point whose computation left the range invalid, so the
+# check costs one pass over the mask when every point is valid); compiled code, torch.func and
+# other devices, which cannot branch on data without a graph break or a host sync, always do.
+# Pixels have no such symmetry, but a ray converges as its pixel moves off to infinity: far
+# pixels are pulled in along their direction to a radius past which the ray does not change
+# in the dtype's precision (for the models that say so, ``far_rays_converge``).
+
+
+def ordinary_range(dtype: torch.dtype) -> tuple[float, float]:
+    """``(low, high)``: magnitudes ``2^(emin/4)`` and ``2^(emax/4)`` (2.3e-10 and 4.3e9 in
+    float32, 1.7e-77 and 1.2e77 in float64) between which squares, their sums and the models'
+    products of a few of them stay normal and finite. Points are scaled into it when needed.
+
+    Example:
+        >>> ordinary_range(torch.float32)
+        (2.3283064365386963e-10, 4294967296.0)
+    """
+    high = 2.0 ** (math.frexp(torch.finfo(dtype).max)[1] // 4)
+    return 1.0 / high, high
+
+
+def far_radius(dtype: torch.dtype) -> float:
+    """The radius ``R = 2^(emax/4 - 4)`` of the normalised image plane (2.7e8 in float32,
+    7.2e75 in float64) to which a farther pixel is pulled in along its direction. A ray of the
+    unified models differs from its limit at infinity by O(1 / r), below the dtype's precision
+    at ``R``; up to ``8 R``, from which on those models call a pixel invalid until it is pulled
+    in, ``r^4`` (the square of their ``mz``) stays finite.
+
+    Example:
+        >>> far_radius(torch.float32)
+        268435456.0
+    """
+    return ordinary_range(dtype)[1] / 16
+
+
+def far_squared(dtype: torch.dtype) -> float:
+    """``(8 R)^2`` for ``R = far_radius(dtype)``: from this squared radius of the normalised
+    image plane on, a model with ``far_rays_converge`` calls a pixel invalid (the driver then
+    pulls it in to ``[R, 2 R)``)."""
+    return (8 * far_radius(dtype)) ** 2
+
+
+_BITS = {torch.float32: (torch.int32, 23, 254), torch.float64: (torch.int64, 52, 2046)}
+
+
+def power_of_two_scale(largest: Tensor) -> Tensor:
+    """The power of two ``s`` with ``largest * s`` in ``[1, 2)`` for finite ``largest >= 0``
+    (in ``[2, 4)`` for the top binade, whose reciprocal power would be subnormal); zero and
+    subnormal values get the largest normal scale, ``2^(-emin)`` (2^126 in float32), which
+    brings every subnormal above ``2^-23``. Exact, from the exponent bits.
+
+    Example:
+        >>> power_of_two_scale(torch.tensor([3.0, 1e30, 3e38, 0.0]))
+        tensor([5.0000e-01, 1.5777e-30, 1.1755e-38, 8.5071e+37])
+    """
+    integer, shift, top = _BITS[largest.dtype]
+    biased = (largest.view(integer) >> shift).clamp(1, top - 1)
+    return (torch.full_like(biased, top) - biased).bitwise_left_shift_(shift).view(largest.dtype)
+
+
+class _Scale(torch.autograd.Function):
+    """``inputs * scale`` for a detached ``scale`` that the result does not depend on (the
+    model is invariant to it): the gradient is the exact one, ``scale * grad``, saturated at the
+    dtype's largest finite value where the exact gradient of a point within about
+    ``f / finfo.max`` of the camera centre overflows."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(inputs, scale):
+        return inputs * scale
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(inputs[1])
+        ctx.save_for_forward(inputs[1])
+
+    @staticmethod
+    def backward(ctx, grad):
+        (scale,) = ctx.saved_tensors
+        big = torch.finfo(grad.dtype).max
+        return (grad * scale).clamp(-big, big), None
+
+
+class _ScaleForward(_Scale):
+    """``_Scale`` with forward-mode AD (dynamo cannot trace a custom ``jvp``: compiled code
+    takes ``_Scale``)."""
+
+    @staticmethod
+    def jvp(ctx, tangent, _):
+        (scale,) = ctx.saved_tensors
+        big = torch.finfo(tangent.dtype).max
+        return (tangent * scale).clamp(-big, big)
+
+
+def _with_jvp(function: type[torch.autograd.Function], forward: type[torch.autograd.Function]):
+    return function if torch.compiler.is_compiling() else forward
+
+
+def scale_points(points: Tensor) -> Tensor:
+    """``points`` ``(..., 3)``, each multiplied by ``power_of_two_scale`` of its largest
+    ``|coordinate|`` (into ``[1, 2)``; subnormal points by ``2^(-emin)``; the origin stays):
+    what a central projection sees alike.
+
+    Example:
+        >>> scale_points(torch.tensor([[1e30, 0.0, -1e30], [1e-20, 3e-20, 0.0]]))
+        tensor([[ 1.5777,  0.0000, -1.5777],
+                [ 0.3689,  1.1068,  0.0000]])
+    """
+    largest = points.detach().abs().amax(-1, keepdim=True)
+    return _with_jvp(_Scale, _ScaleForward).apply(points, power_of_two_scale(largest))
+
+
+class _Widen(torch.autograd.Function):
+    """``inputs.to(dtype)`` for half-precision inputs, whose gradient is saturated at the
+    input dtype's largest finite value on the way back (float16 overflows at 65504, which the
+    gradient of a point a millimetre from the camera exceeds) instead of rounded to inf."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(inputs, dtype):
+        return inputs.to(dtype)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.dtype, ctx.compute = inputs[0].dtype, inputs[1]
+
+    @staticmethod
+    def backward(ctx, grad):
+        big = torch.finfo(ctx.dtype).max
+        return grad.clamp(-big, big).to(ctx.dtype), None
+
+
+class _WidenForward(_Widen):
+    """``_Widen`` with forward-mode AD (see ``_ScaleForward``)."""
+
+    @staticmethod
+    def jvp(ctx, tangent, _):
+        return tangent.to(ctx.compute)
+
+
+def _widen(tensor: Tensor, dtype: torch.dtype) -> Tensor:
+    """``tensor.to(dtype)``, with ``_Widen``'s saturating gradient for half precision."""
+    if tensor.dtype in _HALF_DTYPES and _needs_grad(tensor):
+        return _with_jvp(_Widen, _WidenForward).apply(tensor, dtype)
+    return tensor.to(dtype)
+
+
+def _always_scale(inputs: Tensor) -> bool:
+    """Whether the range is handled without looking at the data (no branch on it)."""
+    return _plain() or inputs.device.type != "cpu"
+
+
+def _has_extreme_points(points: Tensor, valid: Tensor) -> bool:
+    """Whether a point the model called invalid lies outside ``ordinary_range`` (and is not the
+    origin), so that rescaling it may change the answer."""
+    suspects = torch.broadcast_to(points.detach(), (*valid.shape, 3))[~valid]
+    largest = suspects.abs().amax(-1)
+    low, high = ordinary_range(points.dtype)
+    return bool(((largest > high) | ((largest < low) & (largest > 0))).any())
+
+
+def _has_far_pixels(pixels: Tensor, params: Tensor) -> bool:
+    """Whether some pixel may lie farther than ``far_radius`` on the normalised image plane
+    (a bound from the largest pixel, principal point and the smallest focal length)."""
+    p = params.detach()
+    extent = pixels.detach().abs().amax() + p[..., 2:4].abs().amax()
+    return bool(extent > far_radius(pixels.dtype) * p[..., :2].amin())
+
+
+def pull_in(mx: Tensor, my: Tensor) -> tuple[Tensor, Tensor]:
+    """``(mx, my)`` shortened along its direction, by a power of two, to a length within
+    ``[R, 2 R)`` (``R = far_radius``) where it is longer; inf (a pixel offset past the float
+    range over a focal length below 1) counts as the largest finite value."""
+    big = torch.finfo(mx.dtype).max
+    mx, my = mx.clamp(-big, big), my.clamp(-big, big)
+    largest = torch.maximum(mx.detach().abs(), my.detach().abs())
+    radius = far_radius(mx.dtype)
+    factor = torch.where(largest > radius, power_of_two_scale(largest) * radius, 1.0)
+    return mx * factor, my * factor
+
+
 def tiny(dtype: torch.dtype) -> float:
     """The smallest squared length treated as non-zero: keeps 1 / sqrt(.) finite in ``dtype``."""
     return torch.finfo(dtype).tiny
@@ -385,8 +578,11 @@ class CameraModel:
     every camera. A single camera (``batch_shape == ()``) takes points of any shape. Results
     have shape ``(*broadcast(B, B_points), *S, 2)`` (or ``3`` for rays).
 
-    dtype. Results have the promoted dtype of camera and input. float16 and bfloat16 inputs
-    are computed in float32 and returned in their own dtype.
+    dtype. Results have the promoted dtype of camera and input (torch's promotion: a float32
+    camera and float16 points give float32, a float32 camera and float64 points float64).
+    Half precision is computed in float32: a float16 (bfloat16) camera with float16 (bfloat16)
+    inputs gives the float32 result rounded once to float16 (bfloat16), saturated at its
+    largest finite value rather than rounded to inf, gradients included.
 
     Validity. ``project`` and ``unproject`` return the model's own domain as a boolean mask.
     Values at invalid entries are finite but meaningless; mask them. Gradients are finite
@@ -414,6 +610,10 @@ class CameraModel:
     # Parameters that change sign when the image is mirrored, by axis ("x": a horizontal flip).
     # Radially symmetric models have none; RadTan's tangential terms do.
     odd_under_flip: ClassVar[dict[str, tuple[str, ...]]] = {}
+    # Whether the ray of a pixel converges as the pixel moves off to infinity (or leaves the
+    # domain), so that pixels past ``far_radius`` may be pulled in along their direction; such
+    # a model calls a pixel past 8 ``far_radius`` invalid, which tells the driver to do so.
+    far_rays_converge: ClassVar[bool] = False
 
     _params: Tensor
     _size: tuple[int, int] | None
@@ -532,11 +732,8 @@ class CameraModel:
             Traceback (most recent call last):
             ...
             ValueError: UCM parameter alpha must be in [0, 1], got 1.5
-            >>> build = torch.compile(lambda p: UCM.from_params(p).params, fullgraph=True)
-            >>> build(torch.tensor([300., 300., 320., 240., 1.5]))
-            Traceback (most recent call last):
-            ...
-            RuntimeError: UCM parameter alpha must be in [0, 1]
+
+        The compiled case is shown in docs/conventions.md ("torch.compile").
         """
         params = self._params.detach()
         if torch.compiler.is_compiling():
@@ -800,9 +997,9 @@ class CameraModel:
             sample_dims = leading
         out_dtype = torch.promote_types(self._params.dtype, inputs.dtype)
         compute = torch.float32 if out_dtype in _HALF_DTYPES else out_dtype
-        params = self._params.to(compute)
+        params = _widen(self._params, compute)
         params = params.reshape(*batch, *([1] * sample_dims), params.shape[-1])
-        return params, inputs.to(compute), out_dtype
+        return params, _widen(inputs, compute), out_dtype
 
     def project(self, points: Tensor) -> tuple[Tensor, Tensor]:
         """Project 3D points in the camera frame to pixels.
@@ -822,7 +1019,13 @@ class CameraModel:
             (tensor([365.8900, 249.3300]), tensor([ True, False]))
         """
         params, points, out_dtype = self._prepare(points, 3, "points")
-        return evaluate(type(self)._project_points, points, params, out_dtype)
+        core = type(self)._project_points
+        if _always_scale(points):
+            return evaluate(core, scale_points(points), params, out_dtype)
+        pixels, valid = evaluate(core, points, params, out_dtype)
+        if not bool(valid.all()) and _has_extreme_points(points, valid):
+            return evaluate(core, scale_points(points), params, out_dtype)
+        return pixels, valid
 
     @classmethod
     def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
@@ -856,15 +1059,32 @@ class CameraModel:
             (tensor([0., 0., 1.]), tensor(True))
         """
         params, pixels, out_dtype = self._prepare(pixels, 2, "pixels")
-        return evaluate(type(self)._unproject_pixels, pixels, params, out_dtype)
+        cls = type(self)
+        if not cls.far_rays_converge:
+            return evaluate(cls._unproject_pixels, pixels, params, out_dtype)
+        if _always_scale(pixels):
+            return evaluate(cls._unproject_pulled_in, pixels, params, out_dtype)
+        rays, valid = evaluate(cls._unproject_pixels, pixels, params, out_dtype)
+        if not bool(valid.all()) and _has_far_pixels(pixels, params):
+            return evaluate(cls._unproject_pulled_in, pixels, params, out_dtype)
+        return rays, valid
 
     @classmethod
-    def _unproject_pixels(cls, pixels: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
+    def _unproject_pixels(
+        cls, pixels: Tensor, params: Tensor, out_dtype: torch.dtype, out=None, far: bool = False
+    ):
         fx, fy, cx, cy, *extra = params.unbind(-1)
         u, v = pixels.unbind(-1)
-        rx, ry, rz, valid = cls._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
+        mx, my = (u - cx) / fx, (v - cy) / fy
+        if far:
+            mx, my = pull_in(mx, my)
+        rx, ry, rz, valid = cls._unproject(tuple(extra), mx, my)
         rays = interleave((rx, ry, rz), out_dtype, out)
         return rays, valid.expand(rays.shape[:-1])
+
+    @classmethod
+    def _unproject_pulled_in(cls, pixels, params, out_dtype, out=None):
+        return cls._unproject_pixels(pixels, params, out_dtype, out, far=True)
 
     def project_depth(self, points: Tensor, kind: str = "z") -> tuple[Tensor, Tensor, Tensor]:
         """Project points and return their depth too.
@@ -887,8 +1107,14 @@ class CameraModel:
         kind = _check_kind(kind)
         pixels, valid = self.project(points)
         if kind == "range":
-            length, nonzero = nonzero_sqrt((points * points).sum(-1), 0.0)
-            depth = torch.where(nonzero, length, torch.zeros_like(length))
+            # |P| of the point scaled into the ordinary range (exact), scaled back: no square
+            # overflows or underflows; a length past the float range saturates
+            wide = points.to(torch.promote_types(points.dtype, torch.float32))
+            scale = power_of_two_scale(wide.detach().abs().amax(-1))
+            scaled = wide * scale[..., None]
+            length, nonzero = nonzero_sqrt((scaled * scaled).sum(-1), 0.0)
+            big = torch.finfo(pixels.dtype).max
+            depth = torch.where(nonzero, length / scale, torch.zeros_like(length)).clamp(max=big)
         else:
             depth = points[..., 2]
             valid = valid & (depth > 0)

@@ -66,5 +66,5 @@ class Cylindrical(CameraModel):
     @classmethod
     def _unproject(cls, extra, mx, my):
         valid = mx.abs() <= math.pi
-        norm = torch.sqrt(1 + my * my)
+        norm = torch.hypot(torch.ones_like(my), my)  # no overflow of my^2 for huge rows
         return torch.sin(mx) / norm, my / norm, torch.cos(mx) / norm, valid

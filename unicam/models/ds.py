@@ -41,6 +41,7 @@ class DS(CameraModel):
 
     name = "ds"
     param_names = ("fx", "fy", "cx", "cy", "xi", "alpha")
+    far_rays_converge = True
     bounds = {"xi": Bound(-1.0, 1.0), "alpha": Bound(0.0, 1.0)}
 
     def __init__(

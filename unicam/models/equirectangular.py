@@ -76,7 +76,10 @@ class Equirectangular(CameraModel):
     def _project(cls, extra, x, y, z):
         eps = tiny(x.dtype)
         horizontal2 = x * x + z * z
-        _, nonzero = nonzero_sqrt(horizontal2 + y * y, eps)
+        squared = horizontal2 + y * y
+        _, nonzero = nonzero_sqrt(squared, eps)
+        # overflowed (a point near the float maximum): invalid, so the driver rescales it
+        nonzero &= squared < math.inf
         # At the poles longitude is undefined: take 0, on inputs that keep atan2's gradient finite.
         off_pole = horizontal2 > eps
         horizontal, _ = nonzero_sqrt(horizontal2, eps)

@@ -40,6 +40,7 @@ class EUCM(CameraModel):
 
     name = "eucm"
     param_names = ("fx", "fy", "cx", "cy", "alpha", "beta")
+    far_rays_converge = True
     bounds = {"alpha": Bound(0.0, 1.0), "beta": Bound(0.0, math.inf, low_open=True)}
 
     def __init__(

@@ -7,7 +7,7 @@ from typing import Any
 
 import torch
 
-from ..base import CameraModel, in_front, safe_reciprocal
+from ..base import CameraModel, far_squared, in_front, safe_reciprocal
 
 
 class Pinhole(CameraModel):
@@ -37,6 +37,7 @@ class Pinhole(CameraModel):
 
     name = "pinhole"
     param_names = ("fx", "fy", "cx", "cy")
+    far_rays_converge = True
 
     def __init__(
         self,
@@ -59,5 +60,7 @@ class Pinhole(CameraModel):
 
     @classmethod
     def _unproject(cls, extra, mx, my):
-        inverse = torch.rsqrt(mx * mx + my * my + 1)
-        return mx * inverse, my * inverse, inverse, torch.ones_like(mx, dtype=torch.bool)
+        r2 = mx * mx + my * my
+        inverse = torch.rsqrt(r2 + 1)
+        # valid everywhere; "invalid" past the far radius tells the driver to pull the pixel in
+        return mx * inverse, my * inverse, inverse, r2 < far_squared(mx.dtype)

@@ -12,7 +12,16 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import Bound, CameraModel, epsilon, nonzero_sqrt, safe_reciprocal, sum_of_squares, tiny
+from ..base import (
+    Bound,
+    CameraModel,
+    epsilon,
+    far_squared,
+    nonzero_sqrt,
+    safe_reciprocal,
+    sum_of_squares,
+    tiny,
+)
 
 
 def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):
@@ -46,10 +55,13 @@ def unified_mz(alpha: Tensor, r2: Tensor) -> tuple[Tensor, Tensor]:
 
     Valid where the square root's argument is positive: always for alpha <= 0.5, inside the
     circle ``r2 < 1 / (2 alpha - 1)`` above. ``r2`` is the *unscaled* squared radius (Basalt
-    tests the ``(1 - alpha)``-scaled one, which admits pixels outside the circle).
+    tests the ``(1 - alpha)``-scaled one, which admits pixels outside the circle). Pixels
+    whose ``r2`` reaches ``far_squared`` are called invalid too, for the driver to pull them
+    in (``CameraModel.far_rays_converge``).
     """
     root_arg = 1 - (2 * alpha - 1) * r2
     valid = root_arg > 0
+    valid &= r2 < far_squared(r2.dtype)
     root = torch.sqrt(torch.where(valid, root_arg, 1.0))
     return (1 - alpha * alpha * r2) / (alpha * root + 1 - alpha), valid
 
@@ -82,6 +94,7 @@ class UCM(CameraModel):
 
     name = "ucm"
     param_names = ("fx", "fy", "cx", "cy", "alpha")
+    far_rays_converge = True
     bounds = {"alpha": Bound(0.0, 1.0)}
 
     def __init__(

@@ -1,0 +1,160 @@
+"""Each model's domain boundary as a signed, relative margin: for the mask comparisons of
+``tolerances.assert_masks_agree`` and the conditioning of value tolerances near the boundary.
+
+For a camera's parameters (floats) and float64 points ``(N, 3)`` or pixels ``(N, 2)``, a
+margin is the model's closed-form boundary quantity divided by the size of the terms it is
+computed from: positive inside the domain, negative outside, and within ``k eps`` of zero only
+where ``k`` roundings of those terms can move a point across. Written from the formulas of
+design.md, independently of unicam's code (the polynomial models take their limits from the
+numpy oracles of models_spec).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from models_spec import kb4_half_angle, kb4_r2_max, radtan_r2_along, radtan_r_max
+
+F64 = torch.float64
+
+
+def _norm(*columns: Tensor) -> Tensor:
+    # float64 on values of at most float32's range: squares cannot overflow, and points of any
+    # float64 size are rescaled by the callers first
+    return torch.sqrt(sum(c * c for c in columns))
+
+
+def _unified(alpha: float, z: Tensor, d: Tensor, z_size: Tensor) -> Tensor:
+    # max(a, 1 - a) z + min(a, 1 - a) d > 0, relative to max |z| + min d (design.md's w1 test)
+    high, low = max(alpha, 1 - alpha), min(alpha, 1 - alpha)
+    return (high * z + low * d) / (high * z_size + low * d)
+
+
+def _unit(points: Tensor) -> Tensor:
+    """Points scaled by their largest |coordinate| (the domain is a cone: scale-free)."""
+    points = points.to(F64)
+    largest = points.abs().amax(-1, keepdim=True)
+    return points / torch.where(largest > 0, largest, 1.0)
+
+
+def project_margin(name: str, params, points: Tensor, dtype: torch.dtype = F64) -> Tensor:
+    """The margin of each point from the projection domain's boundary (the origin: 0), for a
+    camera computing in ``dtype`` (RadTan's domain stops at ``eps^-1/2`` of it)."""
+    x, y, z = _unit(points).unbind(-1)
+    d = _norm(x, y, z)
+    extra = tuple(float(v) for v in params[4:])
+    if name in ("pinhole", "radtan"):
+        margin = z / torch.where(d > 0, d, 1.0)
+        if name == "radtan":
+            r_max = min(radtan_r_max(*extra), torch.finfo(dtype).eps ** -0.5)
+            r = _norm(x, y) / torch.where(z > 0, z, 1.0)
+            inside = (r_max - r) / (r_max + r) if math.isfinite(r_max) else torch.ones_like(r)
+            margin = torch.minimum(margin, torch.where(z > 0, inside, margin))
+    elif name == "ucm":
+        margin = _unified(extra[0], z, d, z.abs())
+    elif name == "eucm":
+        alpha, beta = extra
+        margin = _unified(alpha, z, _norm(math.sqrt(beta) * x, math.sqrt(beta) * y, z), z.abs())
+    elif name == "ds":
+        xi, alpha = extra
+        k = xi * d + z
+        margin = _unified(alpha, k, _norm(x, y, k), abs(xi) * d + z.abs())
+    elif name == "kb4":
+        theta = torch.atan2(_norm(x, y), z)
+        margin = (kb4_half_angle(*extra) - theta) / math.pi
+    elif name == "cylindrical":
+        margin = _norm(x, z) / torch.where(d > 0, d, 1.0)
+    elif name == "equirectangular":
+        margin = torch.ones_like(d)
+    else:
+        raise KeyError(f"no projection margin for {name!r}")
+    return torch.where(d > 0, margin, 0.0)
+
+
+def _normalised(params, pixels: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """``(mx, my, size2, one)`` divided by ``M = max(|mx|, |my|, 1)``: the normalised pixel,
+    the squared size of the terms it is computed from, ``((|u| + |cx|) / fx)^2 + ((|v| +
+    |cy|) / fy)^2``, and ``1 / M^2`` for the constant terms, so that no square overflows for
+    any float64 pixel (the margins below are ratios of quantities of one degree)."""
+    fx, fy, cx, cy = (float(v) for v in params[:4])
+    u, v = pixels.to(F64).unbind(-1)
+    mx, my = (u - cx) / fx, (v - cy) / fy
+    sx, sy = (u.abs() + abs(cx)) / fx, (v.abs() + abs(cy)) / fy
+    M = torch.maximum(torch.maximum(sx, sy), torch.ones_like(sx))
+    return mx / M, my / M, (sx / M) ** 2 + (sy / M) ** 2, 1 / (M * M)
+
+
+def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
+    """The margin of each pixel from the unprojection domain's boundary."""
+    mx, my, size2, one = _normalised(params, pixels)
+    r2 = mx * mx + my * my
+    extra = tuple(float(v) for v in params[4:])
+    if name == "pinhole":
+        return torch.ones_like(r2)
+    if name in ("ucm", "eucm", "ds"):
+        alpha = extra[0] if name != "ds" else extra[1]
+        beta = extra[1] if name == "eucm" else 1.0
+        c = (2 * alpha - 1) * beta
+        margin = (one - c * r2) / (one + abs(c) * size2)
+        if name == "ds" and abs(extra[0]) == 1:
+            # |xi| = 1: the sphere's centre lies on it, and pixels whose ray meets it there
+            # see nothing (s = 0 in design.md's unprojection); elsewhere s > 0 always
+            xi = extra[0]
+            root_arg = (one - c * r2).clamp(min=0)
+            mz = (one - alpha * alpha * r2) / (
+                alpha * torch.sqrt(root_arg * one) + (1 - alpha) * one
+            )
+            root = torch.sqrt(mz * mz)
+            sphere = (mz * xi + root) / ((mz * xi).abs() + root).clamp(min=1e-300)
+            margin = torch.minimum(margin, sphere)
+        return margin
+    if name == "kb4":
+        r2_max = kb4_r2_max(*extra)
+        return (r2_max * one - r2) / (r2_max * one + size2)
+    if name == "radtan":
+        boundary = torch.from_numpy(
+            np.asarray(radtan_r2_along(*extra, torch.atan2(my, mx).numpy()), dtype=float)
+        )
+        finite = torch.isfinite(boundary)
+        safe = torch.where(finite, boundary, 1.0) * one
+        return torch.where(finite, (safe - r2) / (safe + size2), 1.0)
+    # the panoramic ones: |longitude| <= pi (and |latitude| <= pi / 2), on m / M
+    inverse = one.sqrt()
+    lon = (math.pi * inverse - mx.abs()) / (math.pi * inverse + size2.sqrt())
+    if name == "cylindrical":
+        return lon
+    if name == "equirectangular":
+        lat = (math.pi / 2 * inverse - my.abs()) / (math.pi / 2 * inverse + size2.sqrt())
+        return torch.minimum(lon, lat)
+    raise KeyError(f"no unprojection margin for {name!r}")
+
+
+def broadcast_margin(
+    kind: str, name: str, params: Tensor, inputs: Tensor, dtype: torch.dtype = F64
+) -> Tensor:
+    """``project_margin`` (``kind="project"``) or ``unproject_margin`` for a camera batch
+    ``(*B, P)`` and inputs batched as unicam batches them (the camera's batch dims first, or
+    a sample shared by every camera): the margin of every entry of the result's mask, for a
+    camera computing in ``dtype``."""
+    batch = params.shape[:-1]
+    sample_dims = inputs.ndim - 1 - len(batch) if inputs.ndim - 1 > len(batch) else inputs.ndim - 1
+    aligned = params.reshape(*batch, *([1] * sample_dims), params.shape[-1])
+    shape = torch.broadcast_shapes(aligned.shape[:-1], inputs.shape[:-1])
+    flat_params = torch.broadcast_to(aligned, (*shape, params.shape[-1])).reshape(
+        -1, params.shape[-1]
+    )
+    flat_inputs = torch.broadcast_to(inputs, (*shape, inputs.shape[-1])).reshape(
+        -1, inputs.shape[-1]
+    )
+    out = torch.empty(len(flat_inputs), dtype=F64)
+    for row in torch.unique(flat_params.double(), dim=0):
+        rows = (flat_params.double() == row).all(-1)
+        if kind == "project":
+            out[rows] = project_margin(name, row.tolist(), flat_inputs[rows], dtype)
+        else:
+            out[rows] = unproject_margin(name, row.tolist(), flat_inputs[rows])
+    return out.reshape(shape)
