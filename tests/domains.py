@@ -29,9 +29,11 @@ def _norm(*columns: Tensor) -> Tensor:
 
 
 def _unified(alpha: float, z: Tensor, d: Tensor, z_size: Tensor) -> Tensor:
-    # max(a, 1 - a) z + min(a, 1 - a) d > 0, relative to max |z| + min d (design.md's w1 test)
+    # max(a, 1 - a) z + min(a, 1 - a) d > 0 (design.md's w1 test), relative to the size of
+    # the terms z and d are computed from: a relative margin of eps in d is how close to the
+    # boundary a division stays bounded, and d's own rounding is of that order
     high, low = max(alpha, 1 - alpha), min(alpha, 1 - alpha)
-    return (high * z + low * d) / (high * z_size + low * d)
+    return (high * z + low * d) / (z_size + d)
 
 
 def _unit(points: Tensor) -> Tensor:

@@ -1,4 +1,4 @@
-"""Broadcasting and batching rules, dtype and device handling, torch.compile."""
+"""Broadcasting and batching rules, dtype and device handling."""
 
 import pytest
 import torch
@@ -163,24 +163,4 @@ def test_device_mismatch_is_refused():
         camera.project(points_for((B, N)))
 
 
-def compile_backend(spec):
-    """fullgraph=True fails on any graph break whatever the backend; inductor's C++ code
-    generation is exercised on the unified models, while the polynomial models' unrolled
-    Newton iterations (minutes of C++ compilation on 2 cores) are traced with aot_eager."""
-    return "aot_eager" if spec.name in ("kb4", "radtan") else "inductor"
-
-
-@pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
-def test_torch_compile_fullgraph(spec):
-    torch._dynamo.reset()
-    camera = batch_of(spec, dtype=torch.float32)
-
-    def round_trip(points):
-        pixels, valid = camera.project(points)
-        rays, ray_valid = camera.unproject(pixels)
-        return pixels, valid, rays, ray_valid
-
-    compiled = torch.compile(round_trip, fullgraph=True, backend=compile_backend(spec))
-    points = points_for((B, 64), dtype=torch.float32)
-    for got, expected in zip(compiled(points), round_trip(points), strict=True):
-        torch.testing.assert_close(got, expected)
+# torch.compile: tests/test_compile.py (every model, against eager, within rounding)

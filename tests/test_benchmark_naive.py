@@ -11,7 +11,9 @@ from pathlib import Path
 import pytest
 import torch
 
+from domains import broadcast_margin
 from models_spec import F64, SPEC_IDS, SPECS
+from tolerances import assert_masks_agree
 
 _PATH = Path(__file__).resolve().parent.parent / "benchmarks" / "naive.py"
 _SPEC = importlib.util.spec_from_file_location("benchmark_naive", _PATH)
@@ -89,9 +91,11 @@ def test_naive_masks_are_the_exact_domain(spec):
     points = torch.randn(20000, 3, dtype=F64, generator=g)
     _, valid = camera.project(points)
     _, naive_valid = naive.NAIVE[spec.name][0](camera.params, points)
-    assert torch.equal(valid, naive_valid)
+    margin = broadcast_margin("project", spec.name, camera.params, points)
+    assert_masks_agree(valid, naive_valid, margin, 16, F64, "projection masks")
     pixels = torch.randn(20000, 2, dtype=F64, generator=g) * 800 + 300
     _, valid = camera.unproject(pixels)
     _, naive_valid = naive.NAIVE[spec.name][1](camera.params, pixels)
-    assert torch.equal(valid, naive_valid)
+    margin = broadcast_margin("unproject", spec.name, camera.params, pixels)
+    assert_masks_agree(valid, naive_valid, margin, 16, F64, "unprojection masks")
     assert 0 < valid.double().mean() < 1 or math.isinf(spec.r2_max(*spec.euroc[4:]))

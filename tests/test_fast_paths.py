@@ -1,7 +1,10 @@
 """The CPU eager path's shortcuts (unicam/base.py) give what plain torch ops give: chunked
 evaluation of large inputs the same masks and values to the last bit of a transcendental
 function, the column-by-column outputs the same values and gradients as torch.stack. The
-chunk size is lowered so that small inputs take the path."""
+chunk size is lowered so that small inputs take the path.
+
+Marked ``isa``: the vectorised and scalar kernels these compare differ by instruction set, so
+dev.py test runs them again under ATEN_CPU_CAPABILITY=avx2 and =default."""
 
 from __future__ import annotations
 
@@ -9,7 +12,11 @@ import pytest
 import torch
 
 import unicam.base as base
+from domains import broadcast_margin
 from models_spec import F64, SPEC_IDS, SPECS
+from tolerances import assert_masks_agree, assert_within, rounding
+
+pytestmark = pytest.mark.isa
 
 
 def camera_batch(spec, count, dtype=F64):
@@ -48,10 +55,15 @@ def test_chunked_evaluation_gives_the_same_results(spec, batch, shape, monkeypat
         monkeypatch.setattr(base, "CHUNK", 64)
         assert base._chunk_plan(points, camera.params.reshape(*batch, *[1] * len(shape), -1))
         pieces = camera.project(points), camera.unproject(pixels)
-    for (values, valid), (got, got_valid) in zip(whole, pieces, strict=True):
-        assert torch.equal(valid, got_valid)
-        # ATen's vectorised and scalar atan2 / sin differ in the last bit; chunks move the tail
-        torch.testing.assert_close(got, values, rtol=1e-14, atol=1e-12)
+    inputs = ((points, "project"), (pixels, "unproject"))
+    for (values, valid), (got, got_valid), (data, kind) in zip(whole, pieces, inputs, strict=True):
+        # ATen's vectorised and scalar atan2 / sin differ in the last bit and chunks move the
+        # tail: a mask may differ within a few roundings of its boundary, a value by a few
+        # roundings of its size (float64)
+        margin = broadcast_margin(kind, spec.name, camera.params, data)
+        assert_masks_agree(got_valid, valid, margin, 64, F64, f"{spec.name} {kind} mask")
+        agree = (valid == got_valid)[..., None].expand_as(got)
+        assert_within(got[agree], values[agree], rounding(values[agree], 1, k=64, dtype=F64))
 
 
 def test_no_chunks_for_small_inputs_or_gradients(monkeypatch):
@@ -76,6 +88,9 @@ def test_pixels_and_interleave_match_torch_stack(dtype):
     grad = torch.randn(4, 5, 2, dtype=F64, generator=g).to(dtype)
     ours = base.pixels_from(mx, my, f, c, dtype)
     plain = torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), -1).to(dtype)
+    # Bit for bit: both sides are ATen's own elementwise mul and add (exactly rounded on any
+    # instruction set, never contracted across two ops) in this process; only where they are
+    # written differs.
     assert ours.dtype == dtype and torch.equal(ours, plain)
     inputs = (mx, my, *f, *c)
     for a, b in zip(

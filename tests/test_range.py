@@ -14,7 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from domains import broadcast_margin
-from models_spec import SPECS
+from models_spec import SPECS, linear_params
 from tolerances import assert_masks_agree, assert_within, pixel_tolerance
 from unicam import Cylindrical, Equirectangular
 
@@ -23,6 +23,16 @@ MODELS = [(spec.model, spec.euroc) for spec in SPECS] + [
     (Cylindrical, (100.0, 100.0, 320.0, 240.0)),
 ]
 IDS = [model.name for model, _ in MODELS]
+EXTRA = {spec.name: spec.extra for spec in SPECS}  # hypothesis strategies of the extra params
+
+
+def parameters(model, data):
+    """A camera of the model from hypothesis: its whole admissible range (models_spec)."""
+    linear = data.draw(linear_params, label="linear")
+    extra = data.draw(EXTRA[model.name](), label="extra") if model.name in EXTRA else ()
+    return (*linear, *extra)
+
+
 # (camera dtype, input dtype): float32, float64, and half-precision inputs of either camera
 DTYPES = [
     (torch.float32, torch.float32),
@@ -66,7 +76,7 @@ def test_every_finite_point_projects_to_finite_pixels_and_gradients(
 ):
     values = data.draw(st.lists(finite_floats(dtype), min_size=3 * COUNT, max_size=3 * COUNT))
     points = tensor_of(values, (COUNT, 3), dtype).requires_grad_(True)
-    params = torch.tensor(reference, dtype=camera_dtype).requires_grad_(True)
+    params = torch.tensor(parameters(model, data), dtype=camera_dtype).requires_grad_(True)
     pixels, valid = model.from_params(params).project(points)
     assert pixels.dtype == torch.promote_types(camera_dtype, dtype)
     assert finite(pixels), (points, pixels)
@@ -88,7 +98,7 @@ def test_every_finite_pixel_unprojects_to_finite_rays_and_gradients(
 ):
     values = data.draw(st.lists(finite_floats(dtype), min_size=2 * COUNT, max_size=2 * COUNT))
     pixels = tensor_of(values, (COUNT, 2), dtype).requires_grad_(True)
-    params = torch.tensor(reference, dtype=camera_dtype).requires_grad_(True)
+    params = torch.tensor(parameters(model, data), dtype=camera_dtype).requires_grad_(True)
     rays, valid = model.from_params(params).unproject(pixels)
     assert finite(rays), (pixels, rays)
     norm = rays[valid].double().norm(dim=-1)

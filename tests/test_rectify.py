@@ -294,6 +294,7 @@ def test_rotation_follows_opencv_meaning():
         source_pixels(src, dst, R=np.eye(3) * 2)
 
 
+@pytest.mark.isa  # a compiled kernel: dev.py test runs it again as AVX2 and scalar code
 @pytest.mark.parametrize("sized", [True, False], ids=["src-size", "no-src-size"])
 @pytest.mark.parametrize("turn", [0.0, 0.3])
 def test_compiled_maps_equal_eager_maps(sized, turn):
@@ -306,7 +307,16 @@ def test_compiled_maps_equal_eager_maps(sized, turn):
     eager = remap_maps(small, view, R=R)
     fused = remap_maps(small, view, R=R, compile=True)
     assert fused[2].dtype == np.bool_ and (~eager[2]).any() == sized
-    assert np.array_equal(eager[2], fused[2])
+    # The masks agree but where a float64 source pixel lies within float32 rounding (1e-3 px,
+    # a hundred roundings of a coordinate of 200) of the image border, on either side.
+    v, u = torch.meshgrid(torch.arange(120.0), torch.arange(188.0), indexing="ij")
+    rays, _ = view.to(torch.float64).unproject(torch.stack((u, v), -1).double())
+    if R is not None:
+        rays = rays @ torch.from_numpy(R)  # R^T r for every ray r
+    pixels, _ = small.to(torch.float64).project(rays)
+    border = torch.stack((pixels + 0.5, torch.tensor([187.5, 119.5]) - pixels), -1)
+    near = (border.abs() < 1e-3).any(-1).any(-1).numpy() & sized
+    assert not (eager[2] != fused[2])[~near].any()
     np.testing.assert_allclose(fused[0], eager[0], atol=1e-3)  # float32 kernel
     np.testing.assert_allclose(fused[1], eager[1], atol=1e-3)
 
