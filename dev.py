@@ -2,7 +2,9 @@
 """The way in: set up a development environment for unicam and run the main job or the checks.
 
     python3 dev.py run     # the main job: self-calibration on the synthetic room (about 10 min)
-    python3 dev.py test    # ruff check, ruff format --check, pytest, mkdocs build --strict
+    python3 dev.py test    # ruff check, ruff format --check, pytest (and its tests marked
+                           # isa again under ATEN_CPU_CAPABILITY=avx2 and =default),
+                           # mkdocs build --strict
     python3 dev.py demo    # the camera-model table (examples/demo_models.py, about 1 s)
 
 Standard library only, so it runs on any Python 3.10+ with pip. It creates (or reuses) a
@@ -60,11 +62,28 @@ def environment() -> dict[str, str]:
     return env
 
 
-def call(command: list[str], quiet: bool = False) -> int:
+# The instruction sets the tests marked `isa` run under again after the main pass, through
+# ATEN_CPU_CAPABILITY (which ATen and inductor both honour): what a CI machine with AVX2 only,
+# or with no vector unit torch knows, would compute. UNICAM_ISA_PASSES overrides the list
+# (comma separated; empty for none).
+ISA_PASSES = ("avx2", "default")
+# pytest's exit code when every test was deselected (`dev.py test tests/test_io.py`: no isa tests)
+NO_TESTS_COLLECTED = 5
+
+
+def isa_passes() -> list[str]:
+    chosen = os.environ.get("UNICAM_ISA_PASSES")
+    if chosen is None:
+        return list(ISA_PASSES)
+    return [name.strip() for name in chosen.split(",") if name.strip()]
+
+
+def call(command: list[str], quiet: bool = False, env: dict[str, str] | None = None) -> int:
     """Run ``command`` in the repository root; the exit code (output hidden if ``quiet``)."""
     output = subprocess.DEVNULL if quiet else None
+    env = {**environment(), **(env or {})}
     try:
-        return subprocess.call(command, cwd=ROOT, env=environment(), stdout=output, stderr=output)
+        return subprocess.call(command, cwd=ROOT, env=env, stdout=output, stderr=output)
     except OSError as error:
         if quiet:
             return 1
@@ -164,14 +183,29 @@ def demo(python: Path) -> int:
 def test(python: Path, pytest_args: list[str]) -> int:
     with tempfile.TemporaryDirectory(prefix="unicam-site-") as site:
         steps = [
-            ("ruff check .", ["-m", "ruff", "check", "."]),
-            ("ruff format --check .", ["-m", "ruff", "format", "--check", "."]),
-            (" ".join(["pytest", *pytest_args]), ["-m", "pytest", *pytest_args]),
-            ("mkdocs build --strict", ["-m", "mkdocs", "build", "--strict", "--site-dir", site]),
+            ("ruff check .", ["-m", "ruff", "check", "."], {}),
+            ("ruff format --check .", ["-m", "ruff", "format", "--check", "."], {}),
+            (" ".join(["pytest", *pytest_args]), ["-m", "pytest", *pytest_args], {}),
         ]
-        for title, command in steps:
+        # Compiled code and the eager fast paths round differently on each instruction set:
+        # their tests run again as a machine with fewer vector instructions would run them.
+        for isa in isa_passes():
+            args = ["-m", "isa", *pytest_args]
+            title = f"ATEN_CPU_CAPABILITY={isa} pytest {' '.join(args)}"
+            steps.append((title, ["-m", "pytest", *args], {"ATEN_CPU_CAPABILITY": isa}))
+        steps.append(
+            (
+                "mkdocs build --strict",
+                ["-m", "mkdocs", "build", "--strict", "--site-dir", site],
+                {},
+            )
+        )
+        for title, command, env in steps:
             say(f"==> {title}")
-            code = call([str(python), *command])
+            code = call([str(python), *command], env=env)
+            if code == NO_TESTS_COLLECTED and "ATEN_CPU_CAPABILITY" in env:
+                say("no test marked isa among the ones chosen")
+                continue
             if code != 0:
                 say(f"FAILED: {title} (exit code {code})")
                 return code
@@ -205,7 +239,9 @@ def parser() -> argparse.ArgumentParser:
         "test",
         help="the test suite, lint and the docs build; extra arguments go to pytest",
         description="Run, stopping at the first failure: ruff check ., ruff format --check ., "
-        "python -m pytest [PYTEST_ARGS...], mkdocs build --strict (into a temporary folder).",
+        "python -m pytest [PYTEST_ARGS...], the tests among them marked isa again with "
+        "ATEN_CPU_CAPABILITY=avx2 and =default (UNICAM_ISA_PASSES=avx2,default: the list; "
+        "empty: none), mkdocs build --strict (into a temporary folder).",
         usage="dev.py test [PYTEST_ARGS...]",
     )
     return main

@@ -449,8 +449,9 @@ class _ScaleForward(_Scale):
         return (tangent * scale).clamp(-big, big)
 
 
-def _with_jvp(function: type[torch.autograd.Function], forward: type[torch.autograd.Function]):
-    return function if torch.compiler.is_compiling() else forward
+def _function(compiled: type[torch.autograd.Function], eager: type[torch.autograd.Function]):
+    """The autograd Function to apply: ``eager`` (with forward-mode AD) unless compiling."""
+    return compiled if torch.compiler.is_compiling() else eager
 
 
 def scale_points(points: Tensor) -> Tensor:
@@ -464,7 +465,7 @@ def scale_points(points: Tensor) -> Tensor:
                 [ 0.3689,  1.1068,  0.0000]])
     """
     largest = points.detach().abs().amax(-1, keepdim=True)
-    return _with_jvp(_Scale, _ScaleForward).apply(points, power_of_two_scale(largest))
+    return _function(_Scale, _ScaleForward).apply(points, power_of_two_scale(largest))
 
 
 class _Widen(torch.autograd.Function):
@@ -499,7 +500,7 @@ class _WidenForward(_Widen):
 def _widen(tensor: Tensor, dtype: torch.dtype) -> Tensor:
     """``tensor.to(dtype)``, with ``_Widen``'s saturating gradient for half precision."""
     if tensor.dtype in _HALF_DTYPES and _needs_grad(tensor):
-        return _with_jvp(_Widen, _WidenForward).apply(tensor, dtype)
+        return _function(_Widen, _WidenForward).apply(tensor, dtype)
     return tensor.to(dtype)
 
 
@@ -521,7 +522,8 @@ def _has_far_pixels(pixels: Tensor, params: Tensor) -> bool:
     """Whether some pixel may lie farther than ``far_radius`` on the normalised image plane
     (a bound from the largest pixel, principal point and the smallest focal length)."""
     p = params.detach()
-    extent = pixels.detach().abs().amax() + p[..., 2:4].abs().amax()
+    low, high = torch.aminmax(pixels.detach())  # one pass, no temporary
+    extent = torch.maximum(-low, high) + p[..., 2:4].abs().amax()
     return bool(extent > far_radius(pixels.dtype) * p[..., :2].amin())
 
 
@@ -588,6 +590,12 @@ class CameraModel:
     Values at invalid entries are finite but meaningless; mask them. Gradients are finite
     for every finite input, so ``(pixels * valid[..., None]).sum().backward()`` leaves zero
     gradient on invalid entries.
+
+    Range. Every finite input counts, from subnormals to the largest finite value: a point is
+    projected as its copy scaled by a power of two into the ordinary range (exactly the same
+    pixel and mask, the exact gradient, saturated where that overflows the dtype), a pixel
+    farther than ``far_radius`` focal lengths from the principal point as its copy pulled in
+    to that radius (the same ray to the dtype's precision). See docs/conventions.md.
 
     Example:
         A batch of two cameras projects one shared point set, and a point set per camera:
