@@ -99,8 +99,8 @@ MUTATIONS: list[Mutation] = [
     M(
         "pinhole-unproject-norm",
         "unicam/models/pinhole.py",
-        "inverse = torch.rsqrt(mx * mx + my * my + 1)",
-        "inverse = torch.rsqrt(mx * mx + my * my + 1e-3)",
+        "inverse = torch.rsqrt(r2 + 1)",
+        "inverse = torch.rsqrt(r2 + 1e-3)",
         "pinhole rays normalised with the wrong length (a lost z = 1 term)",
         first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
