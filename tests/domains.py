@@ -87,7 +87,8 @@ def _normalised(params, pixels: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]
     mx, my = (u - cx) / fx, (v - cy) / fy
     sx, sy = (u.abs() + abs(cx)) / fx, (v.abs() + abs(cy)) / fy
     M = torch.maximum(torch.maximum(sx, sy), torch.ones_like(sx))
-    return mx / M, my / M, (sx / M) ** 2 + (sy / M) ** 2, 1 / (M * M)
+    # (1 / M)^2, not 1 / M^2: M^2 overflows for M = 2^512 (subnormal (1 / M)^2 keeps bits)
+    return mx / M, my / M, (sx / M) ** 2 + (sy / M) ** 2, (1 / M) ** 2
 
 
 def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
@@ -101,7 +102,8 @@ def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
         alpha = extra[0] if name != "ds" else extra[1]
         beta = extra[1] if name == "eucm" else 1.0
         c = (2 * alpha - 1) * beta
-        margin = (one - c * r2) / (one + abs(c) * size2)
+        # c = 0: the whole plane (and the ratio 0 / 0 where the pixel's 1 / M^2 underflows)
+        margin = (one - c * r2) / (one + abs(c) * size2) if c != 0 else torch.ones_like(r2)
         if name == "ds" and abs(extra[0]) == 1:
             # |xi| = 1: the sphere's centre lies on it, and pixels whose ray meets it there
             # see nothing (s = 0 in design.md's unprojection); elsewhere s > 0 always

@@ -17,6 +17,7 @@ from domains import broadcast_margin
 from models_spec import SPECS, linear_params
 from tolerances import assert_masks_agree, assert_within, pixel_tolerance
 from unicam import Cylindrical, Equirectangular
+from unicam.base import far_radius
 
 MODELS = [(spec.model, spec.euroc) for spec in SPECS] + [
     (Equirectangular, tuple(Equirectangular.full((512, 256)).params.tolist())),
@@ -109,6 +110,13 @@ def test_every_finite_pixel_unprojects_to_finite_rays_and_gradients(
         compute = torch.promote_types(camera_dtype, dtype)
         compute = torch.float64 if compute == torch.float64 else torch.float32
         margin = broadcast_margin("unproject", model.name, params.detach(), pixels.detach())
+        if model.name == "ds" and abs(float(params.detach()[4])) == 1:
+            # past 8 far_radius a pixel is pulled in, and DS at xi = +-1 with alpha below
+            # 1 / far_radius has its s = 0 circle (r = 1 / alpha) beyond: docs/conventions.md
+            fx, fy, cx, cy = params.detach().double()[:4]
+            u, v = pixels.detach().double().unbind(-1)
+            r = torch.hypot((u - cx) / fx, (v - cy) / fy)
+            margin = torch.where(r > 8 * far_radius(compute), 0.0, margin)
         assert_masks_agree(valid, margin > 0, margin, 64, compute, f"{model.name} mask")
 
 

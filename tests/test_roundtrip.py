@@ -34,6 +34,28 @@ def conditioning(spec, extra) -> float:
     return 0.0
 
 
+def ds_round_trip_cancellation(linear, extra, pixels):
+    """How many times over DS's pixel -> ray -> pixel round trip loses a rounding, per pixel:
+    the cancellation ratios ``(|a| + |b|) / |a + b|`` of its two subtractions of nearly equal
+    numbers, the unprojection's ``s = mz xi + sqrt(mz^2 + (1 - xi^2) r^2)`` and the
+    projection's ``k = xi d1 + z`` (both large next to xi = -1), computed in closed form from
+    design.md's formulas in float64. Measured: the round trip's error stays below 2.5 eps times
+    the pixel's size times this sum (xi from -0.9 to -1 + 1e-10 and 0.3 to 1 - 1e-6, alpha 0
+    to 1, 60 pixel sets each); the test allows 8."""
+    (fx, fy, cx, cy), (xi, alpha) = linear, extra
+    mx, my = (pixels[:, 0] - cx) / fx, (pixels[:, 1] - cy) / fy
+    r2 = mx * mx + my * my
+    root_arg = (1 - (2 * alpha - 1) * r2).clamp(min=0)
+    mz = (1 - alpha**2 * r2) / (alpha * torch.sqrt(root_arg) + 1 - alpha)
+    root = torch.sqrt(mz * mz + (1 - xi * xi) * r2)
+    unproject = ((mz * xi).abs() + root) / (mz * xi + root).abs()
+    s = (mz * xi + root) / (mz * mz + r2)
+    z = s * mz - xi
+    d1 = torch.sqrt(s * s * r2 + z * z)
+    project = ((xi * d1).abs() + z.abs()) / (xi * d1 + z).abs()
+    return unproject + project
+
+
 @pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
 @given(data=st.data(), linear=linear_params, seed=seeds)
 def test_unproject_of_project_is_the_unit_ray(spec, data, linear, seed):
@@ -98,7 +120,19 @@ def test_project_of_unproject_is_the_pixel(spec, data, linear, seed):
         assert valid.all(), f"pixels inside the domain marked invalid: {pixels[~valid][:3]}"
     again, again_valid = camera.project(rays[valid])
     assert again_valid.all()
-    torch.testing.assert_close(again, pixels[valid], atol=1e-7, rtol=conditioning(spec, extra))
+    if spec.name == "ds":
+        # per pixel: 8 eps times the pixel's size times the cancellations of this round trip
+        scale = (
+            8
+            * 2.0**-52
+            * pixels[valid].abs().amax(-1)
+            * ds_round_trip_cancellation(linear, extra, pixels[valid])
+        )
+        error = (again - pixels[valid]).abs().amax(-1)
+        bad = error > 1e-7 + scale
+        assert not bad.any(), (pixels[valid][bad][:3], error[bad][:3], scale[bad][:3])
+    else:
+        torch.testing.assert_close(again, pixels[valid], atol=1e-7, rtol=0)
 
 
 @pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
