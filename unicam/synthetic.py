@@ -45,6 +45,9 @@ __all__ = [
     "render",
     "render_sequence",
     "trajectory",
+    "trajectory_at",
+    "exposure_offsets",
+    "add_noise",
     "write_euroc",
     "write_png",
 ]
@@ -261,9 +264,33 @@ def trajectory(
     """
     if frames < 1:
         raise ValueError(f"frames must be at least 1, got {frames}")
+    times = torch.arange(frames, dtype=torch.float64)
+    return trajectory_at(times, seed, rotation=rotation, translation=translation, dtype=dtype)
+
+
+def trajectory_at(
+    times: Tensor,
+    seed: int = 0,
+    *,
+    rotation: float = 0.035,
+    translation: float = 0.03,
+    dtype: torch.dtype = torch.float64,
+) -> Tensor:
+    """The trajectory of ``trajectory`` at real-valued frame times ``(*T,)``: ``(*T, 4, 4)``.
+
+    Frame ``i`` of ``trajectory(frames, seed)`` is time ``i``; times in between are the
+    camera's poses between frames (what a frame sees while its shutter is open).
+
+    Example:
+        >>> between = trajectory_at(torch.tensor([2.0, 2.5, 3.0]), seed=1)
+        >>> torch.equal(between[[0, 2]], trajectory(4, seed=1)[2:])
+        True
+    """
     g = torch.Generator().manual_seed(int(seed) + 7919)
     f64 = torch.float64
-    t = torch.arange(frames, dtype=f64)
+    t = torch.as_tensor(times, dtype=f64)
+    shape = t.shape
+    t = t.reshape(-1)
     # Wobble about x, y, z: amplitude A, angular rate w with A w ~ rotation / 2 per frame.
     amplitude = torch.tensor([0.35, 0.3, 0.25], dtype=f64)
     rate = rotation / 2 / amplitude * (0.8 + 0.4 * torch.rand(3, generator=g, dtype=f64))
@@ -276,10 +303,10 @@ def trajectory(
     rate = translation / radius * (0.6 + 0.3 * torch.rand(3, generator=g, dtype=f64))
     phase = 2 * math.pi * torch.rand(3, generator=g, dtype=f64)
     position = radius * torch.sin(rate * t[:, None] + phase)
-    T = torch.eye(4, dtype=f64).repeat(frames, 1, 1)
+    T = torch.eye(4, dtype=f64).repeat(t.shape[0], 1, 1)
     T[:, :3, :3] = R
     T[:, :3, 3] = position
-    return T.to(dtype)
+    return T.reshape(*shape, 4, 4).to(dtype)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -311,6 +338,7 @@ def render(
     *,
     size: Sequence[int] | None = None,
     supersample: int = 4,
+    sample_poses: Tensor | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:
     """Render frames of ``room`` through ``camera`` from poses ``T_world_cam`` ``(N, 4, 4)``.
 
@@ -320,6 +348,10 @@ def render(
         room: the scene; ``Room.generate(0)`` when omitted.
         size: image ``(width, height)``.
         supersample: s x s rays per pixel, averaged (1 point-samples, which aliases).
+        sample_poses: optional ``(N, s * s, 4, 4)`` (or ``(s * s, 4, 4)``): a pose for each of
+            a pixel's s x s samples (row by row), for motion blur: the camera's poses while the
+            shutter is open. The image is then cast from these, the depth still from
+            ``T_world_cam``. ``render_sequence(blur=...)`` makes them.
 
     Returns:
         ``(images (N, 1, H, W) in [0, 1], range depth (N, 1, H, W), valid (N, 1, H, W) bool)``,
@@ -346,6 +378,14 @@ def render(
     poses = T_world_cam[None] if single else T_world_cam
     if poses.shape[-2:] != (4, 4):
         raise ValueError(f"T_world_cam must have shape (N, 4, 4), got {tuple(T_world_cam.shape)}")
+    samples = supersample * supersample
+    if sample_poses is not None:
+        sample_poses = sample_poses[None] if single else sample_poses
+        if sample_poses.shape != (poses.shape[0], samples, 4, 4):
+            raise ValueError(
+                f"sample_poses must have shape ({poses.shape[0]}, {samples}, 4, 4) for "
+                f"supersample {supersample}, got {tuple(sample_poses.shape)}"
+            )
     width, height = size
     dtype = torch.float32
     cam = camera.detach().to(torch.float64)
@@ -357,20 +397,22 @@ def render(
     sub_rays, centre_rays = sub_rays.to(dtype), centre_rays.to(dtype)
     images, depths = [], []
     flat_sub, flat_centre = sub_rays.reshape(-1, 3), centre_rays.reshape(-1, 3)
-    samples = sub_rays.shape[-2]
-    for T in poses.to(torch.float64):
+    for index, T in enumerate(poses.to(torch.float64)):
         R, origin = T[:3, :3].to(dtype), T[:3, 3].to(dtype)
         values, distances = [], []
-        # Small chunks: tensors that stay in the cache and in the allocator's reused blocks run
-        # an order of magnitude faster on a CPU than whole-image ones.
-        step = _CHUNK // samples * samples
-        for start in range(0, flat_sub.shape[0], step):
-            world = flat_sub[start : start + step] @ R.T
-            distance, surface, lit = room.intersect(origin, world)
-            values.append(room.shade(origin + world * distance[:, None], surface, lit))
+        if sample_poses is None:
+            # Small chunks: tensors that stay in the cache and in the allocator's reused blocks
+            # run an order of magnitude faster on a CPU than whole-image ones.
+            step = _CHUNK // samples * samples
+            for start in range(0, flat_sub.shape[0], step):
+                world = flat_sub[start : start + step] @ R.T
+                distance, surface, lit = room.intersect(origin, world)
+                values.append(room.shade(origin + world * distance[:, None], surface, lit))
+            value = torch.cat(values).reshape(height, width, samples)
+        else:
+            value = _cast_per_sample(room, sub_rays, sample_poses[index].to(torch.float64))
         for start in range(0, flat_centre.shape[0], _CHUNK):
             distances.append(room.intersect(origin, flat_centre[start : start + _CHUNK] @ R.T)[0])
-        value = torch.cat(values).reshape(height, width, samples)
         value = (value * sub_valid.to(dtype)).mean(-1)
         distance = torch.cat(distances).reshape(height, width)
         images.append(torch.where(pixel_valid, value, 0.0))
@@ -381,6 +423,67 @@ def render(
     if single:
         return images[0], depths[0], valid[0]
     return images, depths, valid
+
+
+def _cast_per_sample(room: Room, sub_rays: Tensor, poses: Tensor) -> Tensor:
+    """The intensities ``(H, W, S)`` of sub-pixel rays ``(H, W, S, 3)``, sample ``j`` of every
+    pixel cast from pose ``poses[j]`` ``(S, 4, 4)``."""
+    height, width, samples, _ = sub_rays.shape
+    dtype = sub_rays.dtype
+    value = sub_rays.new_empty(height, width, samples)
+    for j in range(samples):
+        R, origin = poses[j, :3, :3].to(dtype), poses[j, :3, 3].to(dtype)
+        rays = sub_rays[:, :, j].reshape(-1, 3)
+        column = []
+        for start in range(0, rays.shape[0], _CHUNK):
+            world = rays[start : start + _CHUNK] @ R.T
+            distance, surface, lit = room.intersect(origin, world)
+            column.append(room.shade(origin + world * distance[:, None], surface, lit))
+        value[:, :, j] = torch.cat(column).reshape(height, width)
+    return value
+
+
+def exposure_offsets(supersample: int, blur: float) -> Tensor:
+    """The time of each of a pixel's ``s x s`` samples within a shutter open ``blur`` frame
+    intervals, in frames from the frame's own time: ``(s * s,)`` float64.
+
+    The times are evenly spread over ``[-blur / 2, blur / 2]`` and dealt to the samples in a
+    fixed shuffled order, so that a sample's time does not follow its position in the pixel
+    (which would shear the blur along the pixel grid).
+
+    Example:
+        >>> exposure_offsets(2, 0.4).sort().values
+        tensor([-0.1500, -0.0500,  0.0500,  0.1500], dtype=torch.float64)
+    """
+    if not (math.isfinite(blur) and blur >= 0):
+        raise ValueError(f"blur must be a finite number >= 0 (frame intervals), got {blur!r}")
+    count = supersample * supersample
+    order = torch.randperm(count, generator=torch.Generator().manual_seed(count))
+    return ((order.to(torch.float64) + 0.5) / count - 0.5) * blur
+
+
+def _check_noise(sigma: float) -> None:
+    if not (math.isfinite(sigma) and sigma >= 0):
+        raise ValueError(f"noise must be a finite standard deviation >= 0, got {sigma!r}")
+
+
+def add_noise(images: Tensor, sigma: float, seed: int = 0, valid: Tensor | None = None) -> Tensor:
+    """``images`` ``(N, 1, H, W)`` in [0, 1] with seeded Gaussian noise of standard deviation
+    ``sigma`` added (where ``valid``, if given) and the result clipped to [0, 1].
+
+    The same arguments give the same noise; ``render_sequence(noise=sigma)`` uses it with the
+    sequence's seed, so noise can also be added later to frames rendered without it.
+
+    Example:
+        >>> flat = torch.full((2, 1, 64, 64), 0.5)
+        >>> round(float((add_noise(flat, 2 / 255, seed=1) - flat).std() * 255), 1)
+        2.0
+    """
+    _check_noise(sigma)
+    g = torch.Generator().manual_seed(int(seed) + 104729)
+    grain = torch.randn(images.shape, generator=g, dtype=images.dtype) * sigma
+    noisy = (images + grain).clamp(0.0, 1.0)
+    return noisy if valid is None else torch.where(valid, noisy, images)
 
 
 @dataclass
@@ -427,11 +530,21 @@ def render_sequence(
     rotation: float = 0.035,
     translation: float = 0.03,
     room: Room | None = None,
+    blur: float = 0.0,
+    noise: float = 0.0,
 ) -> SyntheticSequence:
     """Render ``frames`` frames of the seeded room along the seeded trajectory.
 
     The same arguments give the same sequence bit for bit. ``size`` defaults to the camera's;
     when given and different, the camera is resized to it (a resize, not a crop).
+
+    Motion blur (``blur > 0``) opens the shutter for ``blur`` frame intervals centred on each
+    frame's time: each of a pixel's ``supersample**2`` rays is cast from the camera's pose at
+    its own time within the exposure (``exposure_offsets``), so blur costs no extra rays
+    (and is as smooth as there are samples: use ``supersample >= 3`` for a long exposure). The
+    poses returned are those at the middle of the exposure. Noise (``noise > 0``) adds
+    seeded Gaussian noise of that standard deviation to the intensities (then clipped to
+    [0, 1]), as a sensor's read noise; ``2 / 255`` is about two grey levels of an 8-bit image.
 
     Args:
         camera: the ground-truth camera (single, any model).
@@ -442,6 +555,9 @@ def render_sequence(
         rotation: about the largest rotation between consecutive frames, radians.
         translation: about the largest translation between consecutive frames, metres.
         room: the scene, instead of ``Room.generate(seed)``.
+        blur: the exposure in frame intervals (0: none; 0.5: the shutter is open half of the
+            time between frames).
+        noise: standard deviation of additive Gaussian image noise, in intensity units.
 
     Example:
         >>> from unicam.synthetic import reference_camera
@@ -457,8 +573,18 @@ def render_sequence(
     if camera.size is None:
         raise ValueError("render_sequence needs the image size: pass size= or set it")
     room = room if room is not None else Room.generate(seed)
+    _check_noise(noise)
     poses = trajectory(frames, seed, rotation=rotation, translation=translation)
-    images, depth, valid = render(camera, poses, room, supersample=supersample)
+    sample_poses = None
+    if blur:
+        times = torch.arange(frames, dtype=torch.float64)[:, None]
+        times = times + exposure_offsets(supersample, blur)
+        sample_poses = trajectory_at(times, seed, rotation=rotation, translation=translation)
+    images, depth, valid = render(
+        camera, poses, room, supersample=supersample, sample_poses=sample_poses
+    )
+    if noise:
+        images = add_noise(images, noise, seed, valid)
     start = 1_400_000_000_000_000_000
     timestamps = [start + i * 50_000_000 for i in range(frames)]
     return SyntheticSequence(camera, images, depth, valid, poses, timestamps, int(seed))
