@@ -6,6 +6,7 @@
     unicam convert CALIB --to MODEL -o OUT [--format unicam|basalt|kalibr] [--step N] [--max-angle DEG]
     unicam rectify CALIB -o MAPS.npz [--fov DEG | --balance B] [--size WxH] [--camera I]
     unicam undistort CALIB IMAGE -o OUT [--fov DEG | --balance B] [--size WxH] [--camera I]
+    unicam calibrate FRAMES --model MODEL --out OUT [--format unicam|basalt|kalibr] [...]
 
 Installed as the ``unicam`` console script; ``python -m unicam`` is the same. ``CALIB`` is any
 file ``unicam.io.load`` reads (Basalt JSON, Kalibr camchain, EuRoC sensor.yaml, unicam JSON),
@@ -13,8 +14,10 @@ told apart by content. The exit status is 0 on success and 2 on bad arguments or
 cannot be used, which print one line ``unicam: error: ...`` on stderr and no traceback.
 
 This module imports only the standard library and unicam at import time; numpy is imported
-where it is used and OpenCV (only ``undistort`` needs it) lazily, with an error that says how to
-install it.
+where it is used and OpenCV (``undistort`` and ``calibrate`` need it) lazily, with an error that
+says how to install it. ``calibrate`` refuses frames that do not determine the camera (too few,
+static, textureless, without rotation, too uncertain a result) with exit status 2 and a line
+naming the cause, and writes no calibration then.
 """
 
 from __future__ import annotations
@@ -408,6 +411,82 @@ def _undistort(args: argparse.Namespace, out: Any) -> None:
     print(f"wrote {args.output}: {_size_text((result.shape[1], result.shape[0]))}", file=out)
 
 
+def _calibrate(args: argparse.Namespace, out: Any) -> None:
+    import json
+    import time
+
+    from . import io
+
+    try:
+        from .calib import CalibrationOptions, CalibrationRefused, calibrate, figure, open_frames
+    except ImportError as error:  # pragma: no cover - the package itself is pure Python
+        raise CommandError(str(error)) from None
+    if os.path.exists(args.out) and not os.path.isdir(args.out):
+        raise CommandError(f"cannot write to {args.out}: it is a file, not a folder")
+    parent = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(parent):
+        raise CommandError(f"cannot write to {args.out}: the folder {parent} does not exist")
+    try:
+        import cv2  # noqa: F401
+    except ImportError:
+        raise CommandError(
+            "calibrate tracks points with OpenCV, which is not installed: pip install unicam[calib]"
+        ) from None
+    model = MODELS[args.model]
+    # refuse a format that cannot hold the model before calibrating (minutes), as convert does
+    import torch
+
+    neutral = torch.tensor([1.0, 1.0, 0.0, 0.0, *model.default_extra()], dtype=torch.float64)
+    try:
+        io.save(os.devnull, model.from_params(neutral, (2, 2)), args.format)
+    except ValueError as error:
+        raise CommandError(
+            f"cannot write a {model.__name__} camera as --format {args.format}: {error}"
+        ) from None
+    source = open_frames(args.frames, camera=args.camera, step=args.step, limit=args.max_frames)
+    options = CalibrationOptions(max_uncertainty=args.max_uncertainty, threads=args.threads)
+    print(
+        f"calibrating {model.__name__} from {args.frames} ({source.kind}, "
+        f"{len(source) or 'unknown number of'} frames)",
+        file=out,
+        flush=True,
+    )
+    log = (lambda text: None) if args.quiet else (lambda text: print(text, file=out, flush=True))
+    os.makedirs(args.out, exist_ok=True)
+    report_path = os.path.join(args.out, "report.json")
+    started = time.perf_counter()
+    try:
+        result = calibrate(source, model, options=options, log=log)
+    except CalibrationRefused as error:
+        refused = {
+            "refused": error.reason,
+            "message": str(error),
+            "frames": args.frames,
+            "model": model.name,
+            "seconds": time.perf_counter() - started,
+        }
+        with open(report_path, "w") as file:
+            json.dump(refused, file, indent=2)
+        raise
+    name = "calibration.yaml" if args.format == "kalibr" else "calibration.json"
+    calibration_path = os.path.join(args.out, name)
+    try:
+        io.save(calibration_path, result.camera, args.format)
+        report = result.report.to_dict()
+        report["frames_path"] = args.frames
+        with open(report_path, "w") as file:
+            json.dump(report, file, indent=2)
+        picture = os.path.join(args.out, "tracks.png")
+        if not args.no_picture:
+            figure.save(result, picture)
+    except OSError as error:
+        raise CommandError(f"cannot write to {args.out}: {error.strerror or error}") from None
+    if args.quiet:
+        print(result.report.summary(), file=out)
+    written = [calibration_path, report_path] + ([] if args.no_picture else [picture])
+    print(f"wrote {', '.join(written)}", file=out)
+
+
 # ------------------------------------------------------------------------------------------------
 # the parser
 
@@ -449,7 +528,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="unicam",
         description="Inspect, convert and rectify camera calibration files (Basalt JSON, "
         "Kalibr camchain YAML, EuRoC sensor.yaml, unicam JSON; the format is detected from "
-        "the content).",
+        "the content), and calibrate a camera from a video.",
         epilog="Exit status: 0 on success, 2 on bad arguments or a file that cannot be used.",
     )
     parser.add_argument("--version", action="version", version=f"unicam {__version__}")
@@ -529,6 +608,70 @@ def _parser() -> argparse.ArgumentParser:
     undistort.add_argument("-o", "--output", required=True, metavar="OUT", help="image to write")
     _add_rectify_options(undistort)
     undistort.set_defaults(run=_undistort)
+
+    calibrate = commands.add_parser(
+        "calibrate",
+        help="calibrate a camera from a video, with no target",
+        description="Track corners through FRAMES (a EuRoC ASL folder, a folder of images or a "
+        "video file), reconstruct the keyframes and adjust the camera's intrinsics with them, "
+        "starting from the image size alone. Writes OUT/calibration.json (the camera at the "
+        "frames' resolution; calibration.yaml with --format kalibr), OUT/report.json (the "
+        "reprojection error, each parameter's standard deviation, the predicted mapping error, "
+        "parameters the motion left poorly constrained, frames, keyframes and tracks used, the "
+        "time taken) and OUT/tracks.png (the tracks and their residuals). Refuses, with exit "
+        "status 2 and no calibration, frames that do not determine the camera: too few, static, "
+        "too little texture, no rotation (pure or forward translation), or a result more "
+        "uncertain than --max-uncertainty. Needs OpenCV (pip install unicam[calib]).",
+    )
+    calibrate.add_argument("frames", metavar="FRAMES", help="EuRoC folder, image folder or video")
+    calibrate.add_argument(
+        "--model",
+        required=True,
+        type=str.lower,
+        choices=models,
+        metavar="MODEL",
+        help=f"the camera model: {', '.join(models)}",
+    )
+    calibrate.add_argument("--out", required=True, metavar="OUT", help="folder to write into")
+    calibrate.add_argument(
+        "--format", choices=_WRITABLE, default="unicam", help="format of the calibration file"
+    )
+    calibrate.add_argument(
+        "--camera",
+        default="cam0",
+        metavar="NAME",
+        help="the camera folder of a EuRoC dataset (default: cam0)",
+    )
+    calibrate.add_argument(
+        "--step",
+        type=_integer(1, "a frame step"),
+        default=1,
+        metavar="N",
+        help="use every N-th frame (default: 1)",
+    )
+    calibrate.add_argument(
+        "--max-frames",
+        type=_integer(1, "a number of frames"),
+        metavar="N",
+        help="use at most N frames (default: all)",
+    )
+    calibrate.add_argument(
+        "--max-uncertainty",
+        type=_number(0, math.inf, low_open=True, high_open=True, what="pixels"),
+        default=0.5,
+        metavar="PX",
+        help="refuse when the predicted mapping error (1 sigma) exceeds PX pixels (default 0.5)",
+    )
+    calibrate.add_argument(
+        "--threads",
+        type=_integer(1, "a number of threads"),
+        default=1,
+        metavar="N",
+        help="torch threads (default 1: the work is many small operations)",
+    )
+    calibrate.add_argument("--no-picture", action="store_true", help="do not write tracks.png")
+    calibrate.add_argument("--quiet", action="store_true", help="print only the result")
+    calibrate.set_defaults(run=_calibrate)
     return parser
 
 
