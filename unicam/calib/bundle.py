@@ -134,8 +134,8 @@ def robust_weights(norm: Tensor, loss: str, scale: float) -> tuple[Tensor, Tenso
 
 def intrinsics_basis(model: type[CameraModel], params: Tensor, release: str) -> Tensor:
     """The columns ``(P, Q)`` along which intrinsics move in a stage: ``"none"``; ``"focal"``
-    (one column: both focal lengths in proportion); ``"linear"`` (fx, fy, cx, cy); ``"all"``;
-    or a comma-separated list of parameter names.
+    (one column: both focal lengths in proportion); ``"linear"`` (fx, fy, cx, cy); ``"shape"``
+    (all but the principal point); ``"all"``; or a comma-separated list of parameter names.
 
     Example:
         >>> from unicam import UCM
@@ -152,6 +152,8 @@ def intrinsics_basis(model: type[CameraModel], params: Tensor, release: str) -> 
         return column[:, None]
     if release == "linear":
         return eye[:, :4]
+    if release == "shape":  # everything but the principal point
+        return eye[:, [0, 1, *range(4, count)]]
     if release == "all":
         return eye
     names = [name.strip() for name in release.split(",") if name.strip()]
@@ -496,6 +498,17 @@ class _Problem:
             back += system.W_c.transpose(-1, -2) @ d_c
         back.index_add_(0, e_point, (W_e.transpose(-1, -2) @ d_f[e_slot][..., None])[..., 0])
         d_l = -(H_ll_inv @ back[..., None])[..., 0]
+        # the decrease the quadratic model predicts, -g.d + lambda d^T D d (cost sum |r|^2):
+        # the gain ratio against it steers the damping
+        step_all = torch.cat((d_c, d_f.reshape(-1)))
+        gradient = torch.cat((system.g_c, system.g_f.reshape(-1)))
+        d_point = system.H_ll.diagonal(dim1=-2, dim2=-1).clamp(min=1e-9)
+        self.predicted = float(
+            -(gradient * step_all).sum()
+            - (system.g_l * d_l).sum()
+            + damping * ((diagonal.clamp(min=1e-9) * step_all * step_all)[~held].sum()
+                         + (d_point * d_l * d_l).sum())
+        )  # fmt: skip
         return d_c, d_f, d_l
 
     def _held(self, Q: int, F: int) -> Tensor:
@@ -557,7 +570,8 @@ class _Problem:
             b = recon.bearing[points]
             moved = b + (tangent_basis(b) @ d_l[:, :2, None])[..., 0]
             new.bearing[points] = moved / moved.norm(dim=-1, keepdim=True)
-            new.inverse_depth[points] = recon.inverse_depth[points] + d_l[:, 2]
+            # a point may go to infinity (rho = 0), not past it: beyond, it would flip behind
+            new.inverse_depth[points] = (recon.inverse_depth[points] + d_l[:, 2]).clamp(min=0)
         return new, clamped
 
 
@@ -593,7 +607,7 @@ def adjust(
     loss: str = "huber",
     scale: float = 1.0,
     iterations: int = 50,
-    tolerance: float = 1e-9,
+    tolerance: float = 1e-7,
     prior: dict[str, tuple[float, float]] | None = None,
 ) -> BundleResult:
     """Levenberg-Marquardt bundle adjustment of ``recon`` in place.
@@ -654,15 +668,22 @@ def adjust(
             new_cost = problem.cost(candidate)
             if new_cost < system.cost:
                 decrease = (system.cost - new_cost) / max(system.cost, 1e-300)
+                # Nielsen's update from the gain ratio: a step the quadratic model predicted
+                # well lets the damping fall fast (Gauss-Newton along narrow valleys)
+                gain = (system.cost - new_cost) / max(problem.predicted, 1e-300)
+                damped = damping > 1e-2  # a short step: its small gain says nothing yet
+                damping = max(damping * max(1 / 3, 1 - (2 * min(gain, 1.0) - 1) ** 3), 1e-12)
                 current = candidate
                 clamped_any |= clamped
-                damping = max(damping / 3, 1e-10)
                 history.append(new_cost)
                 accepted = True
                 break
             damping = min(damping * 4, 1e10)
         # (a cost at rounding level has nothing left to lower)
-        if not accepted or decrease < tolerance or new_cost <= 1e-24 * observations.shape[0]:
+        if not accepted or (decrease < tolerance and not damped):
+            converged = True
+            break
+        if new_cost <= 1e-24 * observations.shape[0]:
             converged = True
             break
     for name, value in current.__dict__.items():

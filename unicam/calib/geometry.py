@@ -198,9 +198,9 @@ def essential_ransac(
 ) -> tuple[Tensor, Tensor]:
     """The essential matrix of ray pairs ``(N, 3)`` robust to outliers, and its inliers.
 
-    Eight-point hypotheses on random samples are scored together (all in one batch) by how
-    many pairs lie within ``threshold`` radians of their epipolar planes; the best is refitted
-    on its inliers twice.
+    Eight-point hypotheses on random samples are scored together (all in one batch) by a
+    truncated square of each pair's angle to its epipolar plane (MSAC, ``threshold`` radians);
+    the best is refined by an eight-point fit reweighted with a Cauchy loss of the angles.
 
     Returns:
         ``(E (3, 3), inliers (N,) bool)``.
@@ -216,12 +216,15 @@ def essential_ransac(
     # hypothesis that fits its inliers better
     score = (angles.clamp(max=threshold) ** 2).sum(-1)
     best = E[score.argmin()]
-    inliers = epipolar_angle(best, b1, b2) < threshold
-    for _ in range(2):
-        if int(inliers.sum()) < 8:
+    # local optimisation: the eight-point fit reweighted by a Cauchy loss of the angles, which
+    # settles on the nearest minimum instead of on the luck of the best sample
+    for _ in range(4):
+        angle = epipolar_angle(best, b1, b2)
+        weight = 1 / (1 + (angle / threshold) ** 2)
+        if int((angle < threshold).sum()) < 8:
             break
-        best = essential_eight_point(b1[inliers], b2[inliers])
-        inliers = epipolar_angle(best, b1, b2) < threshold
+        best = essential_eight_point(b1, b2, weight)
+    inliers = epipolar_angle(best, b1, b2) < threshold
     return best, inliers
 
 
