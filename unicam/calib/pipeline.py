@@ -40,6 +40,7 @@ from torch import Tensor
 from ..base import CameraModel
 from .bundle import Reconstruction, adjust, intrinsics_covariance, neutral_prior
 from .geometry import (
+    angle_between,
     epipolar_angle,
     essential_ransac,
     pnp_ransac,
@@ -137,6 +138,8 @@ class CalibrationOptions:
             uncertainty (the others following it) moves pixels by more than this.
         sweep: relative focal lengths tried by the focal sweep (times the size guess).
         sweep_pairs: keyframe pairs the focal sweep fits two-view geometry to.
+        sweep_candidates: the best local minima of the sweep from which the first keyframes
+            are reconstructed (the best reconstruction is kept).
         sweep_keyframes: the first reconstruction starts from a pair among this many
             keyframes.
         window: keyframes a local adjustment moves during the incremental stage.
@@ -161,14 +164,15 @@ class CalibrationOptions:
     min_rotation: float = 3.0
     max_uncertainty: float | None = 0.5
     flag_uncertainty: float = 0.1
-    sweep: tuple[float, ...] = tuple(2.0 ** (k / 8) for k in range(-16, 11))
+    sweep: tuple[float, ...] = tuple(2.0 ** (k / 8) for k in range(-14, 11))
     sweep_pairs: int = 8
+    sweep_candidates: int = 1
     sweep_keyframes: int = 8
     window: int = 6
     loss: str = "huber"
     loss_scale: float = 1.0
     outlier_sigma: float = 3.5
-    shape_prior: float | None = 1.0
+    shape_prior: float | None = 0.1
     min_parallax: float = 1.0
     iterations: int = 100
     seed: int = 0
@@ -515,7 +519,16 @@ def _two_view(state: _State, a: int, b: int) -> int:
     state.gauge = (a, b)
     state.triangulated[:] = False
     tracks = r.track[oa[ok][inliers]]
-    count = state.triangulate(tracks, state.min_parallax, 4 * threshold_px)
+    if state.triangulate(tracks, state.min_parallax, math.inf) < 15:
+        return 0
+    # a two-view adjustment before judging the points: with the guessed intrinsics the
+    # essential matrix's pose is only roughly right
+    adjust(r, state.usable(), release="none", gauge=(a, b), iterations=10)
+    usable = state.usable()
+    residual, valid = r.residuals(usable)
+    bad = ~valid | (residual.norm(dim=-1) > 4 * threshold_px)
+    state.triangulated[r.track[usable[bad]]] = False
+    count = int(state.triangulated.sum())
     return count if count >= 15 else 0
 
 
@@ -639,6 +652,17 @@ def _sweep_pairs(tracks: Tracks, count: int, min_common: int = 30) -> list[tuple
     return pairs
 
 
+def _rays_and_resolution(camera: CameraModel, pixels: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """Rays ``(n, 3)``, their validity and how many radians a pixel turns them there ``(n,)``
+    (central differences half a pixel either way in u and v, averaged)."""
+    rays, valid = camera.unproject(pixels)
+    offsets = pixels.new_tensor([[0.5, 0.0], [-0.5, 0.0], [0.0, 0.5], [0.0, -0.5]])
+    around, ok = camera.unproject(pixels[:, None, :] + offsets)
+    du = angle_between(around[:, 0], around[:, 1])
+    dv = angle_between(around[:, 2], around[:, 3])
+    return rays, valid & ok.all(-1), 0.5 * (du + dv)
+
+
 def _epipolar_cost(
     model: type[CameraModel],
     params: Tensor,
@@ -654,26 +678,31 @@ def _epipolar_cost(
     focal = float(params[:2].mean())
     costs = []
     for pixels_a, pixels_b in pairs:
-        ra, va = camera.unproject(pixels_a)
-        rb, vb = camera.unproject(pixels_b)
+        # the rays and how many radians a pixel turns them: the epipolar distances in pixels
+        # (an angle times the focal length would reward tiny focal lengths, at which every
+        # ray crowds into one direction and any geometry fits)
+        ra, va, sa = _rays_and_resolution(camera, pixels_a)
+        rb, vb, sb = _rays_and_resolution(camera, pixels_b)
         ok = va & vb
         if int(ok.sum()) < 8:
             costs.append(9 * threshold_px**2)
             continue
+        radians_per_pixel = 0.5 * (sa[ok] + sb[ok])
         generator = torch.Generator().manual_seed(seed)
         E, _ = essential_ransac(
             ra[ok], rb[ok], threshold_px / focal, generator=generator, hypotheses=256
         )
-        angle = epipolar_angle(E, ra[ok], rb[ok]) * focal
-        costs.append(float(angle.clamp(max=3 * threshold_px).pow(2).mean()))
+        distance = epipolar_angle(E, ra[ok], rb[ok]) / radians_per_pixel.clamp(min=1e-12)
+        costs.append(float(distance.clamp(max=3 * threshold_px).pow(2).mean()))
     return float(np.median(costs))
 
 
 def _focal_sweep(
     tracks: Tracks, guess: CameraModel, options: CalibrationOptions, threshold_px: float
-) -> tuple[float, list[list[float]]]:
-    """The focal length (a factor on the guess's) whose rays best fit two-view geometry
-    over wide keyframe pairs: a coarse log grid, then a finer one around its best."""
+) -> tuple[list[float], list[list[float]]]:
+    """Focal lengths (factors on the guess's) whose rays best fit two-view geometry over
+    wide keyframe pairs: the best local minima of a coarse log grid, each refined on a finer
+    one; and every ``[factor, cost]`` tried."""
     model = type(guess)
     pairs = []
     for a, b in _sweep_pairs(tracks, options.sweep_pairs):
@@ -683,7 +712,7 @@ def _focal_sweep(
         pb = torch.from_numpy(tracks.pixel[tracks.keyframe == b][ib])
         pairs.append((pa, pb))
     if not pairs:
-        return 1.0, []
+        return [1.0], []
     tried: dict[float, float] = {}
 
     def cost(factor: float) -> float:
@@ -695,21 +724,120 @@ def _focal_sweep(
             )
         return tried[factor]
 
-    best = min(options.sweep, key=cost)
-    # finer steps around the best: the cost is sharp where the rotation between views is wide
-    for exponent in (-3, -2, -1, 1, 2, 3):
-        cost(best * 2.0 ** (exponent / 16))
-    best = min(tried, key=tried.get)
-    return best, [[f, tried[f]] for f in sorted(tried)]
+    coarse = [cost(f) for f in options.sweep]
+    # the local minima of the coarse grid, best first: a two-view cost can have a false one
+    # (very short focal lengths, where the rays crowd together), which the reconstruction of
+    # the first keyframes tells apart
+    minima = [
+        f
+        for i, f in enumerate(options.sweep)
+        if (i == 0 or coarse[i] <= coarse[i - 1])
+        and (i + 1 == len(coarse) or coarse[i] <= coarse[i + 1])
+    ]
+    minima.sort(key=cost)
+    candidates = []
+    for best in minima[: options.sweep_candidates]:
+        # finer steps around it: the cost is sharp where the rotation between views is wide
+        around = [best * 2.0 ** (e / 16) for e in (-3, -2, -1, 0, 1, 2, 3)]
+        candidates.append(min(around, key=cost))
+    return candidates, [[f, tried[f]] for f in sorted(tried)]
+
+
+def _window_cost(state: _State, window: int, release_focal: bool) -> float:
+    """Reconstruct the first ``window`` keyframes from the state's camera, adjust poses and
+    points (and the focal length, with ``release_focal``); the mean squared reprojection error
+    (capped at 3 thresholds) of the window's observations, a track left out counting as
+    capped. (Over so few keyframes the focal length is poorly determined: released, it drifts
+    long as often as not, so a single candidate keeps the sweep's.)"""
+    r = state.recon
+    if not _start(state, window):
+        return math.inf
+    for k in range(1, window):
+        if not bool(state.registered[k]):
+            state.register(k)
+    in_window = r.frame < window
+    candidates = torch.unique(r.track[in_window])
+    state.triangulate(
+        candidates[~state.triangulated[candidates]], state.min_parallax, 4 * state.threshold
+    )
+    adjust(r, state.usable(), release="none", gauge=state.gauge, iterations=10)
+    if release_focal:
+        adjust(r, state.usable(), release="focal", gauge=state.gauge, iterations=20)
+    counts = torch.bincount(r.track[in_window], minlength=r.bearing.shape[0])
+    considered = torch.nonzero(in_window & (counts[r.track] >= 2))[:, 0]
+    residual, valid = r.residuals(considered)
+    ok = valid & state.triangulated[r.track[considered]] & state.registered[r.frame[considered]]
+    cap = 3 * state.threshold
+    capped = torch.where(ok, residual.norm(dim=-1).clamp(max=cap), cap)
+    return float((capped * capped).mean())
 
 
 def _release_schedule(model: type[CameraModel]) -> Callable[[int], str]:
+    """What a full adjustment during the incremental stage releases, by the keyframes
+    registered: the focal length alone while the rotation seen is small, then the shape with
+    it, the principal point last (released early, while the focal length is still off, it
+    wanders to compensate and stays in a false minimum)."""
+
     def release(registered: int) -> str:
-        if registered < 10 or len(model.param_names) == 4:
-            return "focal" if registered < 10 else "linear"
-        return "linear" if registered < 16 else "all"
+        if registered < 10:
+            return "focal"
+        if len(model.param_names) == 4:
+            return "focal" if registered < 16 else "linear"
+        return "shape" if registered < 16 else "all"
 
     return release
+
+
+def _reseat(state: _State, options: CalibrationOptions, prior, log) -> None:
+    """Try the camera re-expressed from neutral shape parameters, and keep it if it adjusts to a
+    lower cost.
+
+    Shape parameters that start neutral while the focal length is still far off can wander
+    into a false minimum (DS: xi 0.79, alpha 0.70, the focal length 2.4 times too long, a
+    third more cost than the true camera's, on a 93 degree lens). The least-squares fit of
+    the same model to the current camera, from neutral shape parameters and its central focal
+    length (``unicam.convert.fit``), lands on the neutral side of such a valley; a full
+    adjustment from there, its cost compared with the current one, decides.
+    """
+    from ..convert import fit
+
+    r = state.recon
+    model = r.model
+    if len(model.param_names) == 4:
+        return
+    camera = r.camera()
+    refit, _ = fit(camera, model, step=max(2, round(max(camera.size) / 48)))
+    extra_now, extra_refit = r.params[4:], refit.params.detach()[4:]
+    if float((extra_now - extra_refit).abs().max()) < 0.02:
+        return
+    usable = state.usable()
+    current_cost = _data_cost(state, usable, options)
+    trial = r.clone()
+    trial.params = refit.params.detach().to(F64).clone()
+    adjust(trial, usable, release="none", gauge=state.gauge, loss=options.loss,
+           scale=options.loss_scale, iterations=10)  # fmt: skip
+    for release in ("shape", "all"):
+        adjust(trial, usable, release=release, gauge=state.gauge, loss=options.loss,
+               scale=options.loss_scale, iterations=options.iterations, prior=prior)  # fmt: skip
+    saved = state.recon
+    state.recon = trial
+    trial_cost = _data_cost(state, usable, options)
+    if trial_cost < current_cost:
+        log(
+            f"re-seated the shape from neutral: cost {current_cost:.4g} -> {trial_cost:.4g} "
+            f"(fx {float(saved.params[0]):.2f} -> {float(trial.params[0]):.2f})"
+        )
+        for name, value in trial.__dict__.items():
+            setattr(saved, name, value)
+    state.recon = saved
+
+
+def _data_cost(state: _State, observations: Tensor, options: CalibrationOptions) -> float:
+    from .bundle import robust_weights
+
+    residual, valid = state.recon.residuals(observations)
+    cost, _ = robust_weights(residual.norm(dim=-1), options.loss, options.loss_scale)
+    return float(torch.where(valid, cost, 100 * options.loss_scale**2).sum())
 
 
 def _prior(model: type[CameraModel], options: CalibrationOptions):
@@ -928,30 +1056,42 @@ def _from_tracks(
             f"{options.min_keyframes} are needed; move and turn the camera"
         )
     guess = size_guess(model, tracks.size)
-    generator = torch.Generator().manual_seed(options.seed)
     threshold = max(0.75, (width + height) / 616)  # RANSAC's at the end, pixels (2 at 752 x 480)
     K = len(tracks.keyframes)
     window = min(options.sweep_keyframes, K)
     # --- the focal sweep, then the reconstruction of the first keyframes ---
-    factor, sweep = _focal_sweep(tracks, guess, options, threshold)
-    start = guess.params.clone()
-    start[:2] *= factor
+    factors, sweep = _focal_sweep(tracks, guess, options, threshold)
+    best_cost = min(c for _, c in sweep) if sweep else threshold**2
+    # loose thresholds while the shape parameters are still neutral: the sweep's own
+    # epipolar error says how far the guess is from rigid geometry
+    loose = min(max(threshold, 3 * math.sqrt(best_cost)), 12 * threshold)
+    state, chosen = None, math.inf
+    tried = []
+    for factor in factors:
+        start = guess.params.clone()
+        start[:2] *= factor
+        trial = _State(
+            tracks,
+            model.from_params(start, tracks.size),
+            torch.Generator().manual_seed(options.seed),
+        )
+        trial.base_threshold, trial.threshold = threshold, loose
+        trial.min_parallax = options.min_parallax
+        cost = _window_cost(trial, window, release_focal=len(factors) > 1)
+        tried.append(f"{float(start[0]):.1f} -> {float(trial.recon.params[0]):.1f} ({cost:.3f})")
+        if cost < chosen:
+            state, chosen = trial, cost
     log(
         "focal sweep: "
         + " ".join(f"{f * float(guess.params[0]):.1f}:{c:.2f}" for f, c in sweep)
-        + f" -> {float(start[0]):.1f}"
+        + "; first keyframes from "
+        + ", ".join(tried)
     )
-    state = _State(tracks, model.from_params(start, tracks.size), generator)
-    # loose thresholds while the shape parameters are still neutral: the sweep's own
-    # epipolar error says how far the guess is from rigid geometry
-    state.base_threshold = threshold
-    best_cost = min(c for _, c in sweep) if sweep else threshold**2
-    state.threshold = min(max(threshold, 3 * math.sqrt(best_cost)), 12 * threshold)
-    state.min_parallax = options.min_parallax
-    if not _start(state, window):
+    if state is None:
         raise ReconstructionFailed(
-            f"no two-view reconstruction could be started from keyframe 0 and any of the next "
-            f"{window - 1}: the tracks may be too few or the motion too small"
+            f"no reconstruction could be started from keyframe 0 and any of the next "
+            f"{window - 1} at the focal lengths tried: the tracks may be too few or the motion "
+            "too small"
         )
     stages: list[dict] = []
     lap("sweep")
@@ -973,9 +1113,7 @@ def _from_tracks(
     # --- final adjustment ---
     prior = _prior(model, options)
     outliers = 0
-    for release in ("focal", "linear", "all"):
-        if release == "all" and len(model.param_names) == 4:
-            continue
+    for release in ("focal", "shape", "all") if len(model.param_names) > 4 else ("focal", "linear"):
         result = adjust(
             state.recon, state.usable(), release=release, gauge=state.gauge, loss=options.loss,
             scale=options.loss_scale, iterations=options.iterations, prior=prior,
@@ -984,6 +1122,7 @@ def _from_tracks(
         log(
             f"final adjustment ({release}): {result.iterations} iterations, rms {_rms(state):.3f} px"
         )
+    _reseat(state, options, prior, log)
     _tighten(state)
     _retriangulate(state, options)
     for round_ in range(2):
