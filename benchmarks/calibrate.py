@@ -67,13 +67,13 @@ def truth(kind: str, size: tuple[int, int]):
                         0.00019359, 1.76187114e-05, size=(752, 480), dtype=f64)  # fmt: skip
         return camera.resize(size)
     if kind == "ds-wide":  # a wider fisheye than EuRoC's: 125 degrees across
-        return DS(250.0, 250.0, 380.0, 236.0, xi=-0.15, alpha=0.62, size=(752, 480), dtype=f64).resize(
-            size
-        )
+        return DS(
+            250.0, 250.0, 380.0, 236.0, xi=-0.15, alpha=0.62, size=(752, 480), dtype=f64
+        ).resize(size)
     if kind == "eucm-narrow":  # a long lens: 64 degrees across, little distortion
-        return EUCM(600.0, 598.0, 370.0, 242.0, alpha=0.45, beta=0.9, size=(752, 480), dtype=f64).resize(
-            size
-        )
+        return EUCM(
+            600.0, 598.0, 370.0, 242.0, alpha=0.45, beta=0.9, size=(752, 480), dtype=f64
+        ).resize(size)
     raise ValueError(f"unknown camera {kind!r}")
 
 
@@ -149,9 +149,7 @@ def _rows() -> list[Row]:
             Scene("eucm", other, rotation=0.06, translation=0.05),
         )
     )
-    rows.append(
-        Row("other", "ucm 384x256 far (trans 0.01)", Scene("ucm", other, translation=0.01))
-    )
+    rows.append(Row("other", "ucm 384x256 far (trans 0.01)", Scene("ucm", other, translation=0.01)))
     for frames in (50, 100, 200, 500, 1000):
         scene = Scene("ds", (192, 128), frames=frames, supersample=2)
         rows.append(Row("cost", f"ds 192x128 {frames} frames", scene))
@@ -210,15 +208,58 @@ def frames_of(row: Row, data: dict) -> np.ndarray:
     return (images[:, 0] * 255).round().clamp(0, 255).to(torch.uint8).numpy()
 
 
+def run_row(row: Row, threads: int = 1) -> dict:
+    """Calibrate one row from its cached (or freshly rendered) frames."""
+    from unicam.calib import CalibrationOptions, CalibrationRefused, calibrate, size_guess
+    from unicam.convert import mapping_error
+    from unicam.models import MODELS
+
+    data = render(row.scene)
+    frames = frames_of(row, data)
+    camera = truth(row.scene.camera, row.scene.size)
+    model = MODELS[row.fitted_model]
+    start = float(mapping_error(camera, size_guess(model, camera.size)))
+    options = CalibrationOptions(max_uncertainty=None, threads=threads)
+    began = time.perf_counter()
+    try:
+        result = calibrate(list(frames), model, options=options)
+    except CalibrationRefused as error:
+        return {"label": row.label, "group": row.group, "refused": str(error),
+                "start_error": start, "seconds": time.perf_counter() - began}  # fmt: skip
+    seconds = time.perf_counter() - began
+    report = result.report
+    return {
+        "label": row.label,
+        "group": row.group,
+        "model": model.name,
+        "size": list(row.scene.size),
+        "frames": row.scene.frames,
+        "supersample": row.scene.supersample,
+        "noise": row.noise,
+        "blur": row.scene.blur,
+        "start_error": start,
+        "error": float(mapping_error(camera, result.camera)),
+        "predicted": report.predicted_mapping_error,
+        "reprojection_rms": report.reprojection_rms,
+        "seconds": seconds,
+        "timings": report.timings,
+        "keyframes": report.keyframes,
+        "tracks": report.tracks,
+        "observations": report.observations,
+        "truth": camera.params.tolist(),
+        "params": result.camera.params.tolist(),
+        "poorly_constrained": report.poorly_constrained,
+        "set_by_prior": report.set_by_prior,
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--rows", nargs="*", help="groups or labels to run (default: all)")
     parser.add_argument("--render-only", action="store_true")
     parser.add_argument("--list", action="store_true")
     args = parser.parse_args()
-    rows = [
-        r for r in ROWS if not args.rows or r.group in args.rows or r.label in args.rows
-    ]
+    rows = [r for r in ROWS if not args.rows or r.group in args.rows or r.label in args.rows]
     if args.list:
         for row in rows:
             cached = "cached" if row.scene.path().exists() else "not rendered"
@@ -228,6 +269,19 @@ def main() -> None:
         render(row.scene)
     if args.render_only:
         return
+    results = []
+    for row in rows:
+        result = run_row(row)
+        results.append(result)
+        if "refused" in result:
+            print(f"{row.label:45} REFUSED {result['refused']}", flush=True)
+        else:
+            print(
+                f"{row.label:45} start {result['start_error']:8.2f} px  end {result['error']:7.4f} px"
+                f"  predicted {result['predicted']:.4f}  {result['seconds']:6.1f} s"
+                f"  kf {result['keyframes']} tracks {result['tracks']}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
