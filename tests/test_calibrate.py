@@ -1,10 +1,13 @@
 """unicam.calib end to end: the real tracker and bundle adjustment on rendered sequences.
 
 A small Double Sphere sequence (128 x 96, supersampled) is calibrated from the size guess
-alone, from Python and through ``python -m unicam calibrate`` on the EuRoC folders that
-``unicam.synthetic.write_euroc`` writes, as a user would; the files written are read back.
-Each refusal (too few frames, static frames, too little texture, no rotation) is checked
-on a sequence made to have that defect: the test fails if a camera comes back.
+alone through ``python -m unicam calibrate`` on the EuRoC folders that
+``unicam.synthetic.write_euroc`` writes, as a user would, and again from a video file; the
+files written are read back. (``calibrate``'s own docstring example runs it from Python.)
+The tracks are checked against the renderer's depth and poses, the frame readers against the
+frames written. Each refusal (too few frames, static frames, too little texture, no rotation,
+too uncertain) is checked on a sequence made to have that defect: the test fails if a camera
+comes back.
 """
 
 from __future__ import annotations
@@ -55,25 +58,6 @@ def sequence():
     return render_sequence(TRUTH, frames=48, seed=3, supersample=2, rotation=0.06)
 
 
-@pytest.fixture(scope="module")
-def calibrated(sequence):
-    return calibrate(sequence.images, "ds")
-
-
-def test_calibrate_recovers_the_camera_from_the_size_guess(calibrated):
-    start = float(mapping_error(TRUTH, size_guess(DS, TRUTH.size)))
-    error = float(mapping_error(TRUTH, calibrated.camera))
-    assert start > 10 and error < BOUND, (start, error)
-    report = calibrated.report
-    assert calibrated.camera.size == TRUTH.size
-    assert report.keyframes >= 6 and report.tracks >= 100
-    assert report.reprojection_rms < 0.2
-    # the covariance's prediction is of the order of the error found (not orders off)
-    assert 0.0 < report.predicted_mapping_error < BOUND
-    assert set(report.std) == set(DS.param_names) and all(v >= 0 for v in report.std.values())
-    assert report.max_rotation > 30
-
-
 def test_mapping_jacobian_predicts_the_mapping_error_of_a_small_change():
     M = mapping_jacobian(TRUTH, step=4)
     for delta in ([0.4, -0.3, 0.2, 0.1, 0.003, -0.002], [0.0, 0.0, 0.0, 0.0, 0.01, 0.0]):
@@ -97,42 +81,149 @@ def run(*args: object) -> subprocess.CompletedProcess:
     )
 
 
-def test_command_line_on_a_euroc_folder(sequence, tmp_path):
-    root = write_euroc(sequence, tmp_path / "MH_synthetic")
-    out = tmp_path / "out"
-    done = run("calibrate", root, "--model", "ds", "--out", out)
+@pytest.fixture(scope="module")
+def euroc(sequence, tmp_path_factory):
+    return write_euroc(sequence, tmp_path_factory.mktemp("euroc") / "MH_synthetic")
+
+
+@pytest.fixture(scope="module")
+def from_the_command_line(euroc, tmp_path_factory):
+    out = tmp_path_factory.mktemp("calibrated") / "out"
+    return run("calibrate", euroc, "--model", "ds", "--out", out), out
+
+
+def test_command_line_calibrates_a_euroc_folder_from_the_size_guess(from_the_command_line):
+    done, out = from_the_command_line
     assert done.returncode == 0, done.stderr
     camera = io.load(out / "calibration.json")
     assert isinstance(camera, DS) and camera.size == TRUTH.size
-    assert float(mapping_error(TRUTH, camera)) < BOUND
+    start = float(mapping_error(TRUTH, size_guess(DS, TRUTH.size)))
+    error = float(mapping_error(TRUTH, camera))
+    assert start > 10 and error < BOUND, (start, error)
     report = json.loads((out / "report.json").read_text())
-    assert report["model"] == "ds" and report["frames"] == 48
+    assert report["model"] == "ds" and report["frames"] == 48 and report["size"] == [128, 96]
     assert report["params"] == pytest.approx(
         dict(zip(DS.param_names, camera.params.tolist(), strict=True))
     )
+    assert report["keyframes"] >= 6 and report["tracks"] >= 100
+    assert report["observations"] >= 4 * report["tracks"]
+    assert report["reprojection_rms"] < 0.2
+    assert report["max_rotation"] > 30 and report["seconds"] > 0
+    # each parameter's standard deviation, and the covariance's prediction of the mapping
+    # error of the order of the error found (not orders off)
     assert set(report["std"]) == set(DS.param_names)
-    assert report["predicted_mapping_error"] < BOUND and report["seconds"] > 0
+    assert all(v >= 0 for v in report["std"].values()) and report["std"]["fx"] > 0
+    assert 0.0 < report["predicted_mapping_error"] < BOUND
     assert (out / "tracks.png").stat().st_size > 1000
     assert "predicted mapping error" in done.stdout
-    # the same frames as a folder of images, the calibration written as Basalt's JSON
-    images = tmp_path / "images"
-    images.mkdir()
-    for index, name in enumerate(sorted(os.listdir(Path(root) / "mav0" / "cam0" / "data"))):
-        os.link(Path(root) / "mav0" / "cam0" / "data" / name, images / f"frame{index}.png")
-    done = run(
-        "calibrate",
-        images,
-        "--model",
-        "ds",
-        "--out",
-        tmp_path / "b",
-        "--format",
-        "basalt",
-        "--no-picture",
-    )
+    assert f"wrote {out / 'calibration.json'}" in done.stdout
+
+
+def test_command_line_calibrates_a_video_and_writes_kalibr(sequence, tmp_path):
+    import cv2
+
+    video = tmp_path / "walk.avi"  # FFV1: lossless
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"FFV1"), 20, TRUTH.size, False)
+    for image in as_uint8(sequence.images):
+        writer.write(image)
+    writer.release()
+    out = tmp_path / "out"
+    done = run("calibrate", video, "--model", "ds", "--out", out, "--format", "kalibr",
+               "--max-frames", 40, "--no-picture", "--quiet")  # fmt: skip
     assert done.returncode == 0, done.stderr
-    basalt = io.load(tmp_path / "b" / "calibration.json", with_metadata=True)[1]
-    assert basalt.format == "basalt"
+    camera, metadata = io.load(out / "calibration.yaml", with_metadata=True)
+    assert metadata.format == "kalibr" and isinstance(camera, DS) and camera.size == TRUTH.size
+    assert float(mapping_error(TRUTH, camera)) < BOUND
+    assert json.loads((out / "report.json").read_text())["frames"] == 40
+    assert not (out / "tracks.png").exists()
+
+
+def test_command_line_says_which_extra_to_install_without_opencv(euroc, tmp_path):
+    # OpenCV made unimportable, as on an install without the calib extra
+    code = "import sys; sys.modules['cv2'] = None; from unicam.cli import main; sys.exit(main())"
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    done = subprocess.run(
+        [sys.executable, "-c", code, "calibrate", str(euroc), "--model", "ds", "--out",
+         str(tmp_path / "out")],
+        capture_output=True, text=True, env=env, timeout=60,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert "pip install unicam[calib]" in done.stderr
+
+
+def as_uint8(images: torch.Tensor) -> np.ndarray:
+    return (images[:, 0] * 255).round().clamp(0, 255).to(torch.uint8).numpy()
+
+
+def test_frame_readers_return_the_frames_written(sequence, euroc, tmp_path):
+    import cv2
+
+    from unicam.calib import open_frames
+
+    frames = as_uint8(sequence.images)
+    source = open_frames(euroc)
+    assert source.kind == "euroc" and len(source) == 48
+    assert np.array_equal(np.stack(list(source)), frames)
+    # a folder of images, in natural order (frame2 before frame10), every 3rd, at most 5
+    folder = tmp_path / "images"
+    folder.mkdir()
+    for index, image in enumerate(frames[:20]):
+        cv2.imwrite(str(folder / f"frame{index}.png"), image)
+    source = open_frames(folder, step=3, limit=5)
+    assert source.kind == "images"
+    assert np.array_equal(np.stack(list(source)), frames[:15:3])
+    video = tmp_path / "clip.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"FFV1"), 20, TRUTH.size, False)
+    for image in frames[:10]:
+        writer.write(image)
+    writer.release()
+    source = open_frames(video)
+    assert source.kind == "video"
+    assert np.array_equal(np.stack(list(source)), frames[:10])
+    with pytest.raises(ValueError, match="no-such"):
+        open_frames(tmp_path / "no-such")
+
+
+def test_tracks_follow_the_scene_points(sequence):
+    # every track's first observation, lifted to 3D with the renderer's range and pose and
+    # projected into the track's other keyframes through the true camera, lands on it
+    from unicam.calib import track
+
+    tracks = track(as_uint8(sequence.images))
+    pixel, frame = torch.from_numpy(tracks.pixel), torch.from_numpy(tracks.keyframes)
+    track_of, keyframe = torch.from_numpy(tracks.track), torch.from_numpy(tracks.keyframe)
+    order = torch.argsort(track_of * (len(frame) + 1) + keyframe)
+    first = torch.zeros(tracks.count, dtype=torch.long)
+    first[track_of[order].flip(0)] = order.flip(0)  # the earliest observation of each
+    birth = first[track_of]
+    a, b = frame[keyframe[birth]], frame[keyframe]
+    depth = sequence.depth[:, 0].double()
+    ranges, spread = sample_depth(depth, a, pixel[birth])
+    rays, _ = TRUTH.unproject(pixel[birth])
+    poses = sequence.poses
+    world = (poses[a, :3, :3] @ (rays * ranges[:, None])[..., None])[..., 0] + poses[a, :3, 3]
+    inverse = torch.linalg.inv(poses[b])
+    seen = (inverse[:, :3, :3] @ world[..., None])[..., 0] + inverse[:, :3, 3]
+    projected, valid = TRUTH.project(seen)
+    error = (projected - pixel).norm(dim=-1)
+    # not the birth itself, nor a point on a depth edge (where the range is ill-defined)
+    checked = (birth != torch.arange(len(birth))) & valid & (spread < 0.02)
+    assert int(checked.sum()) > 1000
+    assert float(error[checked].median()) < 0.05
+    assert float(error[checked].quantile(0.9)) < 0.12
+
+
+def sample_depth(depth: torch.Tensor, frame: torch.Tensor, pixel: torch.Tensor):
+    """Bilinear range at ``pixel`` in ``depth[frame]`` and its relative spread 0.7 px around."""
+    height, width = depth.shape[-2:]
+    offsets = pixel.new_tensor([[0, 0], [0.7, 0], [-0.7, 0], [0, 0.7], [0, -0.7]])
+    at = pixel[:, None] + offsets
+    grid = torch.stack(((2 * at[..., 0] + 1) / width - 1, (2 * at[..., 1] + 1) / height - 1), -1)
+    values = torch.nn.functional.grid_sample(
+        depth[frame][:, None], grid[:, None], align_corners=False
+    )[:, 0, 0]
+    spread = (values.amax(-1) - values.amin(-1)) / values.amin(-1).clamp(min=1e-9)
+    return values[:, 0], spread
 
 
 # ------------------------------------------------------------------------------------------------
@@ -182,9 +273,10 @@ def test_refuses_forward_motion_without_rotation():
 
 
 def test_refuses_an_uncertain_result(sequence):
-    # a strict limit on the predicted mapping error turns a good calibration into a refusal
+    # a strict limit on the predicted mapping error turns a calibration into a refusal (a
+    # short piece of the sequence: its result does not matter)
     options = CalibrationOptions(max_uncertainty=1e-6)
-    refuses(sequence.images, PoorlyConstrained, "predicted mapping error", options=options)
+    refuses(sequence.images[:24], PoorlyConstrained, "predicted mapping error", options=options)
 
 
 def test_command_line_refusals_exit_2_and_write_no_calibration(tmp_path):
