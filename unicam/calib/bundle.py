@@ -63,6 +63,27 @@ class Reconstruction:
         track: ``(N,)`` long, the track of each observation.
         frame: ``(N,)`` long, the keyframe of each observation.
         pixel: ``(N, 2)`` the observed pixel.
+
+    Example:
+        Three views of 80 points, the camera's focal length 20 % too long:
+
+        >>> import torch
+        >>> from unicam import Pinhole
+        >>> from unicam.calib.geometry import so3_exp
+        >>> camera = Pinhole(200.0, 200.0, 160.0, 120.0, size=(320, 240), dtype=torch.float64)
+        >>> g = torch.Generator().manual_seed(0)
+        >>> X = torch.rand(80, 3, generator=g, dtype=torch.float64) * 4 - 2 + torch.tensor([0, 0, 6.0], dtype=torch.float64)
+        >>> R = so3_exp(torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.15, 0.0], [0.1, -0.1, 0.05]], dtype=torch.float64))
+        >>> t = torch.tensor([[0.0, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.3, 0.4, 0.1]], dtype=torch.float64)
+        >>> pixels, _ = camera.project((R[:, None] @ X[None, ..., None])[..., 0] + t[:, None])
+        >>> rho = 1 / X.norm(dim=-1)  # every point anchored in keyframe 0 (the identity)
+        >>> recon = Reconstruction(Pinhole, (320, 240), torch.tensor([240.0, 240.0, 150.0, 125.0],
+        ...     dtype=torch.float64), R, t, X * rho[:, None], rho, torch.zeros(80, dtype=torch.long),
+        ...     torch.arange(80).repeat(3), torch.arange(3).repeat_interleave(80), pixels.reshape(-1, 2))
+        >>> recon.camera()
+        Pinhole(fx=240, fy=240, cx=150, cy=125, size=(320, 240), dtype=torch.float64)
+        >>> float(recon.residuals()[0].norm(dim=-1).mean()) > 1
+        True
     """
 
     model: type[CameraModel]
@@ -586,6 +607,10 @@ class BundleResult:
         converged: the relative decrease fell below the tolerance (not the iteration cap).
         at_bound: names of the intrinsics held at a bound of the model.
         history: the cost after each accepted step.
+
+    Example:
+        >>> BundleResult(iterations=3, initial_cost=10.0, final_cost=0.1, converged=True)
+        BundleResult(iterations=3, initial_cost=10.0, final_cost=0.1, converged=True, at_bound=[], history=[])
     """
 
     iterations: int
@@ -631,6 +656,24 @@ def adjust(
 
     Returns:
         A ``BundleResult``.
+
+    Example:
+        >>> import torch
+        >>> from unicam import Pinhole
+        >>> from unicam.calib.geometry import so3_exp
+        >>> camera = Pinhole(200.0, 200.0, 160.0, 120.0, size=(320, 240), dtype=torch.float64)
+        >>> g = torch.Generator().manual_seed(0)
+        >>> X = torch.rand(80, 3, generator=g, dtype=torch.float64) * 4 - 2 + torch.tensor([0, 0, 6.0], dtype=torch.float64)
+        >>> R = so3_exp(torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.15, 0.0], [0.1, -0.1, 0.05]], dtype=torch.float64))
+        >>> t = torch.tensor([[0.0, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.3, 0.4, 0.1]], dtype=torch.float64)
+        >>> pixels, _ = camera.project((R[:, None] @ X[None, ..., None])[..., 0] + t[:, None])
+        >>> rho = 1 / X.norm(dim=-1)  # every point anchored in keyframe 0 (the identity)
+        >>> recon = Reconstruction(Pinhole, (320, 240), torch.tensor([240.0, 240.0, 150.0, 125.0],
+        ...     dtype=torch.float64), R, t, X * rho[:, None], rho, torch.zeros(80, dtype=torch.long),
+        ...     torch.arange(80).repeat(3), torch.arange(3).repeat_interleave(80), pixels.reshape(-1, 2))
+        >>> result = adjust(recon, release="all", loss="l2", iterations=50)
+        >>> result.final_cost < 1e-12, [round(v, 6) for v in recon.params.tolist()]
+        (True, [200.0, 200.0, 160.0, 120.0])
     """
     if observations is None:
         observations = torch.arange(recon.track.shape[0])
@@ -724,6 +767,26 @@ def intrinsics_covariance(
 
     It is ``sigma^2 (J^T W J)^-1`` restricted to the intrinsics: the Schur complement of the
     undamped system onto them, inverted (with the information of ``prior``, if given, added).
+
+    Example:
+        >>> import torch
+        >>> from unicam import Pinhole
+        >>> from unicam.calib.geometry import so3_exp
+        >>> camera = Pinhole(200.0, 200.0, 160.0, 120.0, size=(320, 240), dtype=torch.float64)
+        >>> g = torch.Generator().manual_seed(0)
+        >>> X = torch.rand(80, 3, generator=g, dtype=torch.float64) * 4 - 2 + torch.tensor([0, 0, 6.0], dtype=torch.float64)
+        >>> R = so3_exp(torch.tensor([[0.0, 0.0, 0.0], [0.0, 0.15, 0.0], [0.1, -0.1, 0.05]], dtype=torch.float64))
+        >>> t = torch.tensor([[0.0, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.3, 0.4, 0.1]], dtype=torch.float64)
+        >>> pixels, _ = camera.project((R[:, None] @ X[None, ..., None])[..., 0] + t[:, None])
+        >>> rho = 1 / X.norm(dim=-1)  # every point anchored in keyframe 0 (the identity)
+        >>> recon = Reconstruction(Pinhole, (320, 240), torch.tensor([240.0, 240.0, 150.0, 125.0],
+        ...     dtype=torch.float64), R, t, X * rho[:, None], rho, torch.zeros(80, dtype=torch.long),
+        ...     torch.arange(80).repeat(3), torch.arange(3).repeat_interleave(80), pixels.reshape(-1, 2))
+        >>> recon.pixel += 0.3 * torch.randn(recon.pixel.shape, generator=g, dtype=torch.float64)
+        >>> _ = adjust(recon, release="all", loss="l2")
+        >>> covariance, variance = intrinsics_covariance(recon, release="all", loss="l2")
+        >>> covariance.shape, 0.03 < variance < 0.15  # 0.3 px per axis: 0.09 px^2
+        (torch.Size([4, 4]), True)
     """
     if observations is None:
         observations = torch.arange(recon.track.shape[0])

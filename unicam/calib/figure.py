@@ -34,6 +34,10 @@ def draw(calibration: Calibration, scale: float | None = None) -> np.ndarray:
         calibration: what ``calibrate`` returned.
         scale: magnify the image by this factor before drawing (None: to about 800 pixels
             wide a panel), so that small images stay legible.
+
+    Example:
+        ``unicam.calib.calibrate``'s example draws its result (a calibration takes seconds):
+        ``figure.draw(result)`` is ``(H', 2 W' + 6, 3)``.
     """
     cv2 = _cv2()
     tracks = calibration.tracks
@@ -105,7 +109,12 @@ def draw(calibration: Calibration, scale: float | None = None) -> np.ndarray:
 
 
 def save(calibration: Calibration, path: str, scale: float | None = None) -> None:
-    """Write ``draw(calibration)`` to ``path`` (any image format OpenCV writes, e.g. .png)."""
+    """Write ``draw(calibration)`` to ``path`` (any image format OpenCV writes, e.g. .png).
+
+    Example:
+        ``unicam calibrate`` writes ``OUT/tracks.png`` with it (the tutorial shows one);
+        ``tests/test_calibrate.py`` reads it back. Raises ``OSError`` when it cannot write.
+    """
     cv2 = _cv2()
     if not cv2.imwrite(str(path), draw(calibration, scale)):
         raise OSError(f"cannot write {path}")

@@ -18,7 +18,7 @@ import numpy as np
 
 __all__ = ["FrameSource", "IMAGE_EXTENSIONS", "open_frames"]
 
-#: File name endings read as images in a folder.
+#: File name endings read as images in a folder (``.png``, ``.jpg``, ...; case ignored).
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 
 
@@ -48,6 +48,17 @@ class FrameSource:
         count: the number of frames (a video's as its container reports it, may be 0).
         step: every ``step``-th frame is read.
         limit: at most this many frames are read (None: all).
+
+    Example:
+        >>> import os, tempfile
+        >>> import torch
+        >>> from unicam.synthetic import write_png
+        >>> with tempfile.TemporaryDirectory() as folder:
+        ...     for index in range(5):
+        ...         write_png(os.path.join(folder, f"f{index}.png"), torch.full((4, 6), index / 8))
+        ...     source = open_frames(folder, step=2)
+        ...     print(source.kind, len(source), [int(image[0, 0]) for image in source])
+        images 3 [0, 64, 128]
     """
 
     path: str

@@ -150,7 +150,7 @@ def essential_eight_point(b1: Tensor, b2: Tensor, weight: Tensor | None = None) 
 
     Example:
         >>> g = torch.Generator().manual_seed(0)
-        >>> X = torch.randn(20, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 5.0])
+        >>> X = torch.randn(20, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 5.0], dtype=torch.float64)
         >>> R, t = so3_exp(torch.tensor([0.1, -0.2, 0.05], dtype=torch.float64)), torch.tensor([1.0, 0, 0.2])
         >>> X2 = X @ R.T + t.double()
         >>> E = essential_eight_point(X / X.norm(dim=-1, keepdim=True), X2 / X2.norm(dim=-1, keepdim=True))
@@ -204,6 +204,18 @@ def essential_ransac(
 
     Returns:
         ``(E (3, 3), inliers (N,) bool)``.
+
+    Example:
+        >>> g = torch.Generator().manual_seed(0)
+        >>> X = torch.randn(100, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 5.0], dtype=torch.float64)
+        >>> R, t = so3_exp(torch.tensor([0.0, 0.2, 0.0], dtype=torch.float64)), torch.tensor([0.5, 0.0, 0.0], dtype=torch.float64)
+        >>> b1 = X / X.norm(dim=-1, keepdim=True)
+        >>> X2 = X @ R.T + t
+        >>> b2 = X2 / X2.norm(dim=-1, keepdim=True)
+        >>> b2[:10] = torch.roll(b2[:10], 1, 0)  # ten outliers
+        >>> E, inliers = essential_ransac(b1, b2, 1e-3, generator=g)
+        >>> int(inliers.sum()), bool(epipolar_angle(E, b1[10:], b2[10:]).max() < 1e-5)
+        (90, True)
     """
     count = b1.shape[0]
     if count < 8:
@@ -229,7 +241,14 @@ def essential_ransac(
 
 
 def decompose_essential(E: Tensor) -> tuple[Tensor, Tensor]:
-    """The four relative poses of an essential matrix: ``(R (4, 3, 3), t (4, 3))``, t unit."""
+    """The four relative poses of an essential matrix: ``(R (4, 3, 3), t (4, 3))``, t unit.
+
+    Example:
+        >>> R, t = so3_exp(torch.tensor([0.1, 0.2, 0.0], dtype=torch.float64)), torch.tensor([0.6, 0.0, 0.8], dtype=torch.float64)
+        >>> Rs, ts = decompose_essential(skew(t) @ R)
+        >>> any(torch.allclose(Ri, R, atol=1e-12) and torch.allclose(ti, t) for Ri, ti in zip(Rs, ts))
+        True
+    """
     U, _, Vh = torch.linalg.svd(E)
     if torch.linalg.det(U) < 0:
         U = -U
@@ -393,6 +412,16 @@ def pnp_ransac(
 
     Returns:
         ``(R (3, 3), t (3,), inliers (N,) bool)``.
+
+    Example:
+        >>> g = torch.Generator().manual_seed(0)
+        >>> X = torch.randn(60, 3, generator=g, dtype=torch.float64) + torch.tensor([0, 0, 5.0], dtype=torch.float64)
+        >>> R, t = so3_exp(torch.tensor([0.0, 0.3, 0.1], dtype=torch.float64)), torch.tensor([0.2, -0.1, 0.3], dtype=torch.float64)
+        >>> Xc = X @ R.T + t
+        >>> rays = Xc / Xc.norm(dim=-1, keepdim=True)
+        >>> R_, t_, inliers = pnp_ransac(rays, X, 1e-3, generator=g)
+        >>> bool(torch.allclose(R_, R, atol=1e-9)), bool(torch.allclose(t_, t, atol=1e-9))
+        (True, True)
     """
     count = bearings.shape[0]
     if count < 6:

@@ -76,44 +76,84 @@ F64 = torch.float64
 
 class CalibrationRefused(ValueError):
     """The frames do not determine the camera; the message says why. Subclasses name the
-    cause; ``reason`` is a short code of it (for scripts and report files)."""
+    cause; ``reason`` is a short code of it (for scripts and report files).
+
+    Example:
+        >>> import numpy as np
+        >>> blank = np.full((5, 48, 64), 128, np.uint8)
+        >>> try:
+        ...     calibrate(blank, "ucm")
+        ... except CalibrationRefused as error:
+        ...     print(type(error).__name__, error.reason)
+        TooFewFrames too_few_frames
+    """
 
     reason = "refused"
 
 
 class TooFewFrames(CalibrationRefused):
-    """Fewer frames than a calibration needs."""
+    """Fewer frames than a calibration needs.
+
+    Example:
+        >>> TooFewFrames.reason, issubclass(TooFewFrames, CalibrationRefused)
+        ('too_few_frames', True)
+    """
 
     reason = "too_few_frames"
 
 
 class TooLittleTexture(CalibrationRefused):
-    """Too few corners to track: a blank wall, a dark or out-of-focus video."""
+    """Too few corners to track: a blank wall, a dark or out-of-focus video.
+
+    Example:
+        >>> TooLittleTexture.reason, issubclass(TooLittleTexture, CalibrationRefused)
+        ('too_little_texture', True)
+    """
 
     reason = "too_little_texture"
 
 
 class StaticFrames(CalibrationRefused):
-    """The camera (or the scene in view) does not move enough between frames."""
+    """The camera (or the scene in view) does not move enough between frames.
+
+    Example:
+        >>> StaticFrames.reason, issubclass(StaticFrames, CalibrationRefused)
+        ('static', True)
+    """
 
     reason = "static"
 
 
 class NoRotation(CalibrationRefused):
     """The camera translates without turning (forward or sideways motion): such motion does
-    not determine the focal length (a critical motion sequence)."""
+    not determine the focal length (a critical motion sequence).
+
+    Example:
+        >>> NoRotation.reason, issubclass(NoRotation, CalibrationRefused)
+        ('no_rotation', True)
+    """
 
     reason = "no_rotation"
 
 
 class PoorlyConstrained(CalibrationRefused):
-    """The result's predicted mapping error is too large to be of use."""
+    """The result's predicted mapping error is too large to be of use.
+
+    Example:
+        >>> PoorlyConstrained.reason, issubclass(PoorlyConstrained, CalibrationRefused)
+        ('poorly_constrained', True)
+    """
 
     reason = "poorly_constrained"
 
 
 class ReconstructionFailed(CalibrationRefused):
-    """No consistent reconstruction could be started or grown from the tracks."""
+    """No consistent reconstruction could be started or grown from the tracks.
+
+    Example:
+        >>> ReconstructionFailed.reason, issubclass(ReconstructionFailed, CalibrationRefused)
+        ('reconstruction_failed', True)
+    """
 
     reason = "reconstruction_failed"
 
@@ -155,6 +195,11 @@ class CalibrationOptions:
         threads: torch's intra-op threads while calibrating (None: leave as set). The work is
             many small batched operations, which one thread runs fastest on a shared or
             small machine.
+
+    Example:
+        >>> options = CalibrationOptions(max_uncertainty=0.2, min_rotation=5.0)
+        >>> options.loss, options.tracker.refine
+        ('huber', True)
     """
 
     tracker: TrackerOptions = field(default_factory=TrackerOptions)
@@ -214,6 +259,13 @@ class CalibrationReport:
         seconds: time taken in all, and ``timings`` by step.
         timings: seconds per step (tracking, sweep, incremental, final, uncertainty).
         tracker: the tracker's counts (cuts by kind, corners detected).
+
+    Example:
+        ``calibrate``'s example makes one: ``result.report.summary()`` prints it,
+        ``result.report.to_dict()`` is the ``report.json`` that ``unicam calibrate`` writes.
+
+        >>> sorted(CalibrationReport.__dataclass_fields__)[:4]
+        ['at_bound', 'correlation', 'focal_sweep', 'frames']
     """
 
     model: str
@@ -292,6 +344,13 @@ class Calibration:
             were outliers or never reconstructed).
         residuals: ``(N, 2)`` the final reprojection errors of every observation (NaN where
             not reconstructed).
+
+    Example:
+        ``calibrate``'s example returns one; ``unicam.calib.figure.draw(result)`` pictures
+        its tracks and residuals.
+
+        >>> list(Calibration.__dataclass_fields__)
+        ['camera', 'report', 'tracks', 'reconstruction', 'used', 'residuals']
     """
 
     camera: CameraModel
@@ -880,9 +939,12 @@ def mapping_jacobian(camera: CameraModel, step: int | None = None) -> Tensor:
         >>> from unicam import UCM
         >>> cam = UCM(300.0, 300.0, 320.0, 240.0, 0.6, size=(640, 480), dtype=torch.float64)
         >>> M = mapping_jacobian(cam, step=16)
-        >>> # moving the principal point alone is (nearly) a rotation: it costs little
-        >>> bool(M[:, 2].norm() < 0.2 * M[:, 0].norm())
-        True
+        >>> # the mapping error of 1 px more fx, fy, cx, cy and of 0.01 more alpha: the principal
+        >>> # point, partly compensated by a rotation, costs least
+        >>> n = M.shape[0] / 2
+        >>> [round(float((M[:, j] * step).pow(2).sum().div(n).sqrt()), 2)
+        ...  for j, step in enumerate((1, 1, 1, 1, 0.01))]
+        [0.62, 0.46, 0.14, 0.17, 1.14]
     """
     from ..convert import _pixel_grid
 
@@ -988,6 +1050,13 @@ def calibrate(
         >>> result = calibrate(sequence.images, "ds")
         >>> bool(mapping_error(truth, result.camera) < 0.3)
         True
+        >>> report = result.report
+        >>> report.model, report.frames, set(report.std) == set(DS.param_names)
+        ('ds', 40, True)
+        >>> from unicam.calib import figure
+        >>> picture = figure.draw(result)  # the tracks and their residuals, BGR
+        >>> picture.ndim, picture.shape[2]
+        (3, 3)
     """
     from .. import get_model
 

@@ -36,9 +36,9 @@ class TrackerOptions:
         spacing: the least distance between corners (None: ``(W + H) / 80``, at least the
             patch's half-size).
         quality: Shi-Tomasi's quality level (relative to the strongest corner).
-        patch: half-size of the re-alignment patch (None: ``(W + H) / 160``, at least 5; a
+        patch: half-size of the re-alignment patch (None: ``(W + H) / 60``, at least 5; a
             patch is ``2 patch + 1`` pixels wide).
-        window: KLT's window size (odd; None: ``2 patch + 1``, at least 15).
+        window: KLT's window size (odd; None: ``patch``, at least 15, made odd).
         levels: KLT's pyramid levels above the image.
         forward_backward: largest forward-backward disagreement of one KLT step, pixels.
         keyframe_motion: median track motion since the last keyframe that starts a new one
@@ -52,6 +52,11 @@ class TrackerOptions:
             noise sets the median, occlusions and drift stand out above it.
         max_shift: cut a track whose re-aligned position is farther than this from KLT's.
         max_frames: read at most this many frames (None: all).
+
+    Example:
+        >>> options = TrackerOptions(forward_backward=0.5).resolved((752, 480))
+        >>> options.patch, options.window, options.keyframe_motion
+        (21, 21, 30.8)
     """
 
     max_corners: int | None = None
@@ -115,6 +120,17 @@ class Tracks:
         options: the resolved tracker options.
         snapshot: ``(H, W)`` uint8, the middle keyframe's image (for pictures of the tracks).
         snapshot_keyframe: which keyframe it is.
+
+    Example:
+        >>> from unicam import UCM
+        >>> from unicam.synthetic import render_sequence
+        >>> camera = UCM(50.0, 50.0, 47.5, 31.5, alpha=0.6, size=(96, 64))
+        >>> tracks = track(render_sequence(camera, frames=16, supersample=2).images[:, 0].numpy())
+        >>> tracks.pixel.shape == (tracks.track.shape[0], 2), int(tracks.lengths().min()) >= 1
+        (True, True)
+        >>> short = tracks.subset(tracks.keyframe == 0)  # the first keyframe's observations
+        >>> bool((short.keyframe == 0).all()), short.count == short.track.shape[0]
+        (True, True)
     """
 
     size: tuple[int, int]
@@ -315,7 +331,7 @@ def track(frames: Iterable[np.ndarray], options: TrackerOptions | None = None) -
         >>> camera = DS(60.0, 60.0, 47.5, 31.5, xi=-0.2, alpha=0.57, size=(96, 64))
         >>> sequence = render_sequence(camera, frames=12, supersample=2)
         >>> tracks = track(sequence.images[:, 0].numpy())
-        >>> tracks.keyframes[0], tracks.pixel.shape[1], bool(tracks.count > 20)
+        >>> int(tracks.keyframes[0]), tracks.pixel.shape[1], bool(tracks.count > 20)
         (0, 2, True)
     """
     cv2 = _cv2()
