@@ -37,6 +37,7 @@ nav:
       - Rectifying a fisheye image for OpenCV: tutorials/rectification.md
       - Converting a calibration: tutorials/converting.md
       - Inside your own depth network: tutorials/depth-network.md
+      - Calibrating a camera from a video: tutorials/calibrate.md
       - Learning intrinsics from a video: tutorials/selfcalib.md
   - Calibration files: calibration-files.md
   - Command line: command-line.md

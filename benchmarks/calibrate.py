@@ -26,7 +26,6 @@ import dataclasses
 import hashlib
 import json
 import os
-import platform
 import sys
 import time
 from dataclasses import dataclass, field
@@ -117,6 +116,8 @@ class Row:
 
 
 def _rows() -> list[Row]:
+    """The table's rows. Rendering is the slow part on a CPU (see the module's docstring), so
+    the variations run at 192 x 128 and noise is added to cached frames where it can be."""
     rows = []
     for model in ("ds", "eucm", "ucm", "kb4"):
         rows.append(Row("main", f"{model} 752x480", Scene(model)))
@@ -124,34 +125,27 @@ def _rows() -> list[Row]:
         rows.append(Row("small", f"{model} 192x128", Scene(model, (192, 128), supersample=4)))
     noisy = 2 / 255
     for model in ("ds", "eucm", "ucm", "kb4"):
+        scene = Scene(model, (192, 128), supersample=4)  # the small rows' frames, noise added
+        rows.append(Row("noisy", f"{model} 192x128 noise 2/255", scene, noise=noisy))
+    for model in ("ds",):
         scene = Scene(model, (192, 128), supersample=4, blur=0.4)
         rows.append(Row("noisy", f"{model} 192x128 noise 2/255 blur 0.4", scene, noise=noisy))
-    scene = Scene("ds", supersample=3, blur=0.4)
-    rows.append(Row("noisy", "ds 752x480 noise 2/255 blur 0.4", scene, noise=noisy))
     rows.append(Row("noisy", "ds 752x480 noise 2/255", Scene("ds"), noise=noisy))
-    rows.append(Row("check", "ds 752x480 supersample 4", Scene("ds", supersample=4)))
-    other = (384, 256)
-    for kind in ("ds-wide", "eucm-narrow", "radtan", "pinhole"):
-        rows.append(Row("other", f"{kind} 384x256", Scene(kind, other)))
-    for seed in (1, 2):
-        rows.append(Row("other", f"ds 384x256 room seed {seed}", Scene("ds", other, seed=seed)))
-    coarse = {"lowest": 0.2, "highest": 2.0}
-    rows.append(
-        Row("other", "ds 384x256 coarse texture (0.2-2 c/m)", Scene("ds", other, room=coarse))
-    )
-    rows.append(
-        Row("other", "eucm 384x256 slow turn (rot 0.015)", Scene("eucm", other, rotation=0.015))
-    )
-    rows.append(
-        Row(
-            "other",
-            "eucm 384x256 fast (rot 0.06, trans 0.05)",
-            Scene("eucm", other, rotation=0.06, translation=0.05),
+    other = (192, 128)
+
+    def varied(label: str, kind: str, **scene) -> Row:
+        return Row(
+            "other", f"{label} 192x128", Scene(kind, other, frames=150, supersample=3, **scene)
         )
-    )
-    rows.append(Row("other", "ucm 384x256 far (trans 0.01)", Scene("ucm", other, translation=0.01)))
+
+    for kind in ("ds-wide", "eucm-narrow", "radtan", "pinhole"):
+        rows.append(varied(kind, kind))
+    rows.append(varied("ds coarse texture (0.2-2 c/m)", "ds", room={"lowest": 0.2, "highest": 2.0}))
+    rows.append(varied("eucm fast (rot 0.06, trans 0.05)", "eucm", rotation=0.06, translation=0.05))
+    rows.append(varied("ds room seed 1, far (trans 0.01)", "ds", seed=1, translation=0.01))
     for frames in (50, 100, 200, 500, 1000):
-        scene = Scene("ds", (192, 128), frames=frames, supersample=2)
+        # (one ray a pixel: these rows time the calibrator, rendering 1850 frames is the cost)
+        scene = Scene("ds", (192, 128), frames=frames, supersample=1)
         rows.append(Row("cost", f"ds 192x128 {frames} frames", scene))
     return rows
 
@@ -220,13 +214,16 @@ def run_row(row: Row, threads: int = 1) -> dict:
     model = MODELS[row.fitted_model]
     start = float(mapping_error(camera, size_guess(model, camera.size)))
     options = CalibrationOptions(max_uncertainty=None, threads=threads)
-    began = time.perf_counter()
+    began, cpu = time.perf_counter(), time.process_time()
     try:
         result = calibrate(list(frames), model, options=options)
     except CalibrationRefused as error:
         return {"label": row.label, "group": row.group, "refused": str(error),
                 "start_error": start, "seconds": time.perf_counter() - began}  # fmt: skip
     seconds = time.perf_counter() - began
+    # one thread: the process's CPU time is what it would take on an idle core (the wall
+    # time also counts the other work sharing the machine)
+    cpu_seconds = time.process_time() - cpu
     report = result.report
     return {
         "label": row.label,
@@ -242,6 +239,7 @@ def run_row(row: Row, threads: int = 1) -> dict:
         "predicted": report.predicted_mapping_error,
         "reprojection_rms": report.reprojection_rms,
         "seconds": seconds,
+        "cpu_seconds": cpu_seconds,
         "timings": report.timings,
         "keyframes": report.keyframes,
         "tracks": report.tracks,
@@ -273,15 +271,86 @@ def main() -> None:
     for row in rows:
         result = run_row(row)
         results.append(result)
-        if "refused" in result:
-            print(f"{row.label:45} REFUSED {result['refused']}", flush=True)
-        else:
-            print(
-                f"{row.label:45} start {result['start_error']:8.2f} px  end {result['error']:7.4f} px"
-                f"  predicted {result['predicted']:.4f}  {result['seconds']:6.1f} s"
-                f"  kf {result['keyframes']} tracks {result['tracks']}",
-                flush=True,
+        print(_line(result), flush=True)
+    previous = {}
+    if OUT_JSON.exists():  # keep the rows not run this time
+        previous = {r["label"]: r for r in json.loads(OUT_JSON.read_text())["rows"]}
+    previous.update({r["label"]: r for r in results})
+    ordered = [previous[r.label] for r in ROWS if r.label in previous]
+    OUT_JSON.write_text(json.dumps({"machine": _machine(), "rows": ordered}, indent=1))
+    table = markdown(ordered)
+    OUT_MARKDOWN.parent.mkdir(parents=True, exist_ok=True)
+    OUT_MARKDOWN.write_text(table)
+    print()
+    print(table)
+
+
+#: the issue's targets: (mapping error, px; seconds) by group
+TARGETS = {"main": (0.05, 120.0), "small": (0.1, None), "noisy": (0.2, None)}
+
+
+def _line(result: dict) -> str:
+    if "refused" in result:
+        return f"{result['label']:45} REFUSED {result['refused']}"
+    return (
+        f"{result['label']:45} start {result['start_error']:8.2f} px  end {result['error']:7.4f} px"
+        f"  predicted {result['predicted']:.4f}  {result['seconds']:6.1f} s"
+        f"  kf {result['keyframes']} tracks {result['tracks']}"
+    )
+
+
+def _verdict(result: dict) -> str:
+    target = TARGETS.get(result["group"])
+    if target is None:
+        return ""
+    error, seconds = target
+    if "refused" in result:
+        return "missed (refused)"
+    missed = []
+    if result["error"] > error:
+        missed.append(f"{result['error'] / error:.1f}x the error")
+    if seconds is not None and result["seconds"] > seconds:
+        missed.append(f"{result['seconds'] / seconds:.1f}x the time")
+    return "met" if not missed else "missed: " + ", ".join(missed)
+
+
+def markdown(results: list[dict]) -> str:
+    """The table of ``results`` (rows of ``run_row``) as markdown."""
+    lines = [
+        "| group | sequence | frames | start (px) | mapping error (px) | predicted 1 sigma (px) "
+        "| reprojection RMS (px) | keyframes | tracks | time (s) | ms / frame | ms / track "
+        "| target |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        target = TARGETS.get(r["group"])
+        goal = ""
+        if target is not None:
+            goal = f"<= {target[0]:g} px" + (f" in {target[1]:g} s" if target[1] else "")
+            goal += f": {_verdict(r)}"
+        if "refused" in r:
+            lines.append(
+                f"| {r['group']} | {r['label']} | | {r['start_error']:.2f} | refused: "
+                f"{r['refused'][:60]} | | | | | {r['seconds']:.1f} | | | {goal} |"
             )
+            continue
+        lines.append(
+            f"| {r['group']} | {r['label']} | {r['frames']} | {r['start_error']:.2f} "
+            f"| {r['error']:.4f} | {r['predicted']:.4f} | {r['reprojection_rms']:.3f} "
+            f"| {r['keyframes']} | {r['tracks']} | {r['seconds']:.1f} "
+            f"| {1000 * r['seconds'] / r['frames']:.0f} | {1000 * r['seconds'] / r['tracks']:.1f} "
+            f"| {goal} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _machine() -> dict:
+    return {
+        "cpus": os.cpu_count(),
+        "torch": torch.__version__,
+        "threads": 1,
+        "note": "2 shared cores, other work running at the same time: times are noisy",
+    }
 
 
 if __name__ == "__main__":
