@@ -133,12 +133,12 @@ def _rows() -> list[Row]:
     rows.append(Row("noisy", "ds 752x480 noise 2/255", Scene("ds"), noise=noisy))
     other = (192, 128)
 
-    def varied(label: str, kind: str, **scene) -> Row:
-        return Row(
-            "other", f"{label} 192x128", Scene(kind, other, frames=150, supersample=3, **scene)
-        )
+    def varied(label: str, kind: str, frames: int = 120, supersample: int = 2, **scene) -> Row:
+        scene = Scene(kind, other, frames=frames, supersample=supersample, **scene)
+        return Row("other", f"{label} 192x128", scene)
 
-    for kind in ("ds-wide", "eucm-narrow", "radtan", "pinhole"):
+    rows.append(varied("ds-wide", "ds-wide", frames=150, supersample=3))
+    for kind in ("eucm-narrow", "radtan", "pinhole"):
         rows.append(varied(kind, kind))
     rows.append(varied("ds coarse texture (0.2-2 c/m)", "ds", room={"lowest": 0.2, "highest": 2.0}))
     rows.append(varied("eucm fast (rot 0.06, trans 0.05)", "eucm", rotation=0.06, translation=0.05))

@@ -12,6 +12,7 @@ comes back.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import subprocess
@@ -236,14 +237,39 @@ def refuses(frames, error, match, model="ds", options=None):
     return caught.value
 
 
+@functools.cache  # rendered once for the Python and the command-line refusals
+def forward_frames() -> torch.Tensor:
+    """Straight ahead along the optical axis (4.8 m: enough flow for keyframes), no turn at
+    all: the focal length is not observable."""
+    count = 40
+    pose = trajectory(1, seed=3)[0]
+    poses = pose.repeat(count, 1, 1)
+    forward = pose[:3, 2]
+    poses[:, :3, 3] = pose[:3, 3] - 2.2 * forward + torch.linspace(0, 4.8, count)[:, None] * forward
+    images, _, _ = render(TRUTH, poses, Room.generate(3), supersample=2)
+    return images
+
+
+@functools.cache
+def static_frames(count: int = 30) -> torch.Tensor:
+    pose = trajectory(1, seed=3)[0]
+    images, _, _ = render(TRUTH, pose, Room.generate(3), supersample=2)
+    return images[None].expand(count, 1, 96, 128)
+
+
+@functools.cache
+def blank_frames() -> torch.Tensor:
+    room = Room.generate(3)
+    blank = replace(room, amplitudes=torch.zeros_like(room.amplitudes))
+    return render_sequence(TRUTH, frames=20, seed=3, supersample=1, room=blank).images
+
+
 def test_refuses_too_few_frames(sequence):
     refuses(sequence.images[:4], TooFewFrames, "too few frames: 4")
 
 
 def test_refuses_static_frames():
-    pose = trajectory(1, seed=3)[0]
-    images, _, _ = render(TRUTH, pose, Room.generate(3), supersample=2)
-    frames = images[None].expand(30, 1, 96, 128)
+    frames = static_frames()
     # and with sensor noise: still static
     noisy = (
         frames + 0.004 * torch.randn(frames.shape, generator=torch.Generator().manual_seed(0))
@@ -253,47 +279,41 @@ def test_refuses_static_frames():
 
 
 def test_refuses_too_little_texture():
-    room = Room.generate(3)
-    blank = replace(room, amplitudes=torch.zeros_like(room.amplitudes))
-    sequence = render_sequence(TRUTH, frames=20, seed=3, supersample=1, room=blank)
-    refuses(sequence.images, TooLittleTexture, "too little texture")
+    refuses(blank_frames(), TooLittleTexture, "too little texture")
 
 
 def test_refuses_forward_motion_without_rotation():
-    # straight ahead along the optical axis (4.8 m: enough flow for keyframes), no turn at all:
-    # the focal length is not observable
-    count = 40
-    pose = trajectory(1, seed=3)[0]
-    poses = pose.repeat(count, 1, 1)
-    forward = pose[:3, 2]
-    poses[:, :3, 3] = pose[:3, 3] - 2.2 * forward + torch.linspace(0, 4.8, count)[:, None] * forward
-    images, _, _ = render(TRUTH, poses, Room.generate(3), supersample=2)
-    error = refuses(images, NoRotation, "does not rotate")
+    error = refuses(forward_frames(), NoRotation, "does not rotate")
     assert "largest rotation between keyframes" in str(error)
 
 
 def test_refuses_an_uncertain_result(sequence):
     # a strict limit on the predicted mapping error turns a calibration into a refusal (a
     # short piece of the sequence: its result does not matter)
-    options = CalibrationOptions(max_uncertainty=1e-6)
+    options = CalibrationOptions(max_uncertainty=1e-6, iterations=10)
     refuses(sequence.images[:24], PoorlyConstrained, "predicted mapping error", options=options)
 
 
-def test_command_line_refusals_exit_2_and_write_no_calibration(tmp_path):
-    frames = tmp_path / "frames"
-    frames.mkdir()
-    pose = trajectory(1, seed=3)[0]
-    image, _, _ = render(TRUTH, pose, Room.generate(3), supersample=1)
+@pytest.mark.parametrize(
+    "cause, frames, message",
+    [
+        ("too_few_frames", lambda: static_frames(4), "too few frames: 4"),
+        ("static", static_frames, "the frames are (nearly) static"),
+        ("too_little_texture", blank_frames, "too little texture"),
+        ("no_rotation", forward_frames, "the camera does not rotate"),
+    ],
+)
+def test_command_line_refusals_exit_2_and_write_no_calibration(tmp_path, cause, frames, message):
     import cv2
 
-    for index in range(12):
-        cv2.imwrite(
-            str(frames / f"{index:03d}.png"), (image[0].numpy() * 255).round().astype(np.uint8)
-        )
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for index, image in enumerate(as_uint8(frames())):
+        cv2.imwrite(str(folder / f"{index:03d}.png"), image)
     out = tmp_path / "out"
-    done = run("calibrate", frames, "--model", "ds", "--out", out)
-    assert done.returncode == 2
-    assert done.stderr.startswith("unicam: error: the frames are (nearly) static")
+    done = run("calibrate", folder, "--model", "ds", "--out", out)
+    assert done.returncode == 2, done.stdout
+    assert done.stderr.startswith(f"unicam: error: {message}")
     assert len(done.stderr.strip().splitlines()) == 1
     assert not (out / "calibration.json").exists()
-    assert json.loads((out / "report.json").read_text())["refused"] == "static"
+    assert json.loads((out / "report.json").read_text())["refused"] == cause
