@@ -256,8 +256,14 @@ def main() -> None:
     parser.add_argument("--rows", nargs="*", help="groups or labels to run (default: all)")
     parser.add_argument("--render-only", action="store_true")
     parser.add_argument("--list", action="store_true")
+    parser.add_argument(
+        "--table-only", action="store_true", help="rewrite the table from calibrate.json"
+    )
     args = parser.parse_args()
     rows = [r for r in ROWS if not args.rows or r.group in args.rows or r.label in args.rows]
+    if args.table_only:
+        OUT_MARKDOWN.write_text(markdown(json.loads(OUT_JSON.read_text())["rows"]))
+        return
     if args.list:
         for row in rows:
             cached = "cached" if row.scene.path().exists() else "not rendered"
@@ -318,9 +324,9 @@ def markdown(results: list[dict]) -> str:
     """The table of ``results`` (rows of ``run_row``) as markdown."""
     lines = [
         "| group | sequence | frames | start (px) | mapping error (px) | predicted 1 sigma (px) "
-        "| reprojection RMS (px) | keyframes | tracks | time (s) | ms / frame | ms / track "
-        "| target |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| reprojection RMS (px) | keyframes | tracks | wall time (s) | CPU time (s) "
+        "| CPU ms / frame | CPU ms / track | target |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in results:
         target = TARGETS.get(r["group"])
@@ -331,17 +337,23 @@ def markdown(results: list[dict]) -> str:
         if "refused" in r:
             lines.append(
                 f"| {r['group']} | {r['label']} | | {r['start_error']:.2f} | refused: "
-                f"{r['refused'][:60]} | | | | | {r['seconds']:.1f} | | | {goal} |"
+                f"{r['refused'][:60]} | | | | | {r['seconds']:.1f} | | | | {goal} |"
             )
             continue
         lines.append(
             f"| {r['group']} | {r['label']} | {r['frames']} | {r['start_error']:.2f} "
             f"| {r['error']:.4f} | {r['predicted']:.4f} | {r['reprojection_rms']:.3f} "
-            f"| {r['keyframes']} | {r['tracks']} | {r['seconds']:.1f} "
-            f"| {1000 * r['seconds'] / r['frames']:.0f} | {1000 * r['seconds'] / r['tracks']:.1f} "
+            f"| {r['keyframes']} | {r['tracks']} | {r['seconds']:.1f} | {_cpu(r, 1)} "
+            f"| {_cpu(r, 1000 / r['frames'], '.0f')} | {_cpu(r, 1000 / r['tracks'])} "
             f"| {goal} |"
         )
     return "\n".join(lines) + "\n"
+
+
+def _cpu(result: dict, factor: float, spec: str = ".1f") -> str:
+    """The row's CPU time times ``factor`` (blank for rows measured before it was recorded)."""
+    cpu = result.get("cpu_seconds")
+    return "" if cpu is None else format(cpu * factor, spec)
 
 
 def _machine() -> dict:
