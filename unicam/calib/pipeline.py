@@ -264,8 +264,8 @@ class CalibrationReport:
         ``calibrate``'s example makes one: ``result.report.summary()`` prints it,
         ``result.report.to_dict()`` is the ``report.json`` that ``unicam calibrate`` writes.
 
-        >>> sorted(CalibrationReport.__dataclass_fields__)[:4]
-        ['at_bound', 'correlation', 'focal_sweep', 'frames']
+        >>> tuple(sorted(CalibrationReport.__dataclass_fields__)[:4])
+        ('at_bound', 'correlation', 'focal_sweep', 'frames')
     """
 
     model: str
@@ -942,9 +942,9 @@ def mapping_jacobian(camera: CameraModel, step: int | None = None) -> Tensor:
         >>> # the mapping error of 1 px more fx, fy, cx, cy and of 0.01 more alpha: the principal
         >>> # point, partly compensated by a rotation, costs least
         >>> n = M.shape[0] / 2
-        >>> [round(float((M[:, j] * step).pow(2).sum().div(n).sqrt()), 2)
-        ...  for j, step in enumerate((1, 1, 1, 1, 0.01))]
-        [0.62, 0.46, 0.14, 0.17, 1.14]
+        >>> tuple(round(float((M[:, j] * step).pow(2).sum().div(n).sqrt()), 2)
+        ...       for j, step in enumerate((1, 1, 1, 1, 0.01)))
+        (0.62, 0.46, 0.14, 0.17, 1.14)
     """
     from ..convert import _pixel_grid
 
