@@ -388,7 +388,9 @@ def files(tmp_path) -> dict[str, Path]:
 ERRORS = [
     # (arguments, with {name} for the files above, a pattern the message must match)
     ("", r"required: COMMAND \(see 'unicam --help'\)"),
-    ("calibrate x.json", r"invalid choice: 'calibrate'"),
+    ("calibrat x.json", r"invalid choice: 'calibrat'"),
+    ("calibrate x.json", r"required: --model, --out \(see 'unicam calibrate --help'\)"),
+    ("calibrate x.json --model sphere --out o", r"argument --model: invalid choice: 'sphere'"),
     ("info", r"required: CALIB \(see 'unicam info --help'\)"),
     ("info {missing}", r"cannot read .*missing\.json: No such file or directory"),
     ("info {dir}", r"cannot read .*: Is a directory"),
