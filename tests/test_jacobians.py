@@ -42,6 +42,16 @@ def sample_points(spec, extra, count: int, generator: torch.Generator) -> torch.
     return directions(theta, phi) * depth
 
 
+def interior(spec):
+    """The spec's parameters, DS's xi kept within 0.99 of its bounds: a central difference
+    there straddles the bound at |xi| = 1 and loses about 1 / (1 + xi) digits next to -1 (the
+    cancellations tests/test_roundtrip.py bounds), while the Jacobian is the same automatic
+    differentiation at every xi; masks and values at the bounds have their own tests."""
+    if spec.name != "ds":
+        return spec.extra()
+    return spec.extra().filter(lambda extra: abs(extra[0]) <= 0.99)
+
+
 def assert_close_relative(actual, expected, tolerance):
     scale = expected.abs().amax(-1, keepdim=True).clamp(min=1.0)
     error = ((actual - expected).abs() / scale).max()
@@ -52,7 +62,7 @@ def assert_close_relative(actual, expected, tolerance):
 @settings(max_examples=12, deadline=None)
 @given(linear=linear_params, data=st.data(), seed=st.integers(0, 2**31 - 1))
 def test_project_jacobian_matches_finite_differences(spec, linear, data, seed):
-    extra = data.draw(spec.extra())
+    extra = data.draw(interior(spec))
     camera = spec.camera(linear, extra)
     g = torch.Generator().manual_seed(seed)
     points = sample_points(spec, extra, 64, g)
@@ -81,7 +91,7 @@ def test_project_jacobian_matches_finite_differences(spec, linear, data, seed):
 @settings(max_examples=8, deadline=None)
 @given(linear=linear_params, data=st.data(), seed=st.integers(0, 2**31 - 1))
 def test_unproject_jacobian_matches_finite_differences(spec, linear, data, seed):
-    extra = data.draw(spec.extra())
+    extra = data.draw(interior(spec))
     camera = spec.camera(linear, extra)
     g = torch.Generator().manual_seed(seed)
     pixels, valid = camera.project(sample_points(spec, extra, 48, g))

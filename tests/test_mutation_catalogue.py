@@ -36,7 +36,12 @@ def test_ids_are_unique_and_every_module_is_covered():
     assert len(ids) >= 40
     files = {m.file for m in CATALOGUE.MUTATIONS}
     modules = {str(p.relative_to(ROOT)) for p in (ROOT / "unicam").rglob("*.py")}
-    plumbing = {"unicam/__init__.py", "unicam/__main__.py", "unicam/models/__init__.py"}
+    plumbing = {
+        "unicam/__init__.py",
+        "unicam/__main__.py",
+        "unicam/models/__init__.py",
+        "unicam/calib/__init__.py",
+    }
     assert modules - plumbing <= files, f"modules without a mutation: {modules - plumbing - files}"
 
 
