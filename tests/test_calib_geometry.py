@@ -28,6 +28,7 @@ from unicam.calib.geometry import (
     pnp_ransac,
     relative_pose,
     rotation_angle,
+    skew,
     so3_exp,
     so3_log,
     tangent_basis,
@@ -97,6 +98,23 @@ def test_essential_ransac_and_relative_pose_with_outliers_and_wide_rays(seed):
     assert math.degrees(float(angle_between(t_, unit(t)))) < 1.0
     assert front.float().mean() > 0.95
     assert epipolar_angle(E, b1[inliers], b2[inliers]).max() < 1e-3
+
+
+def test_relative_pose_picks_the_one_decomposition_in_front_of_both_views():
+    # of an essential matrix's four poses, the twisted pair puts a narrow field of points (a
+    # pinhole's: 40 points 5 m ahead) all in front of one view and behind the other: only the
+    # test on both views rejects it, whichever order the SVD lists them in, for E and -E
+    g = torch.Generator().manual_seed(7)
+    ahead = torch.tensor([0.0, 0.0, 5.0], dtype=F64)
+    for _ in range(24):
+        X = 0.2 * torch.randn(40, 3, generator=g, dtype=F64) + ahead
+        R, t = random_rotation(g, 0.3), unit(torch.randn(3, generator=g, dtype=F64))
+        X2 = X @ R.T + t
+        b1, b2 = unit(X), unit(X2)
+        for E in (skew(t) @ R, -(skew(t) @ R)):
+            R_, t_, front = relative_pose(E, b1, b2)
+            assert torch.allclose(R_, R, atol=1e-9) and torch.allclose(t_, t, atol=1e-9)
+            assert front.all()
 
 
 def test_triangulate_recovers_points_and_reports_parallax():
