@@ -1170,6 +1170,108 @@ class CameraModel:
         return rays * scale[..., None], valid
 
     # ----------------------------------------------------------------------------------------
+    # Jacobians (for bundle adjustment and other least-squares code)
+
+    def project_jacobian(self, points: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Project points and return the Jacobians of the pixels for the points and parameters.
+
+        The derivatives are the model's own, by automatic differentiation of ``project``
+        (reverse mode for the point, forward mode for the parameters, a fixed number of
+        passes whatever the model), so every model has them and they agree with ``project``
+        by construction.
+
+        Args:
+            points: ``(*B, *S, 3)`` points in the camera frame, or ``(*S, 3)`` shared.
+
+        Returns:
+            ``(pixels (*B, *S, 2), J_points (*B, *S, 2, 3), J_params (*B, *S, 2, P), valid
+            (*B, *S))``: ``J_points[..., i, j] = d pixel_i / d point_j`` and
+            ``J_params[..., i, k] = d pixel_i / d params_k`` (in the order of
+            ``param_names``). Entries at invalid points are finite but meaningless.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> cam = Pinhole(500.0, 500.0, 320.0, 240.0)
+            >>> pixels, J_points, J_params, valid = cam.project_jacobian(torch.tensor([0.2, 0.1, 2.0]))
+            >>> J_points  # d(fx x / z + cx) / d(x, y, z) = (fx / z, 0, -fx x / z^2)
+            tensor([[250.0000,   0.0000, -25.0000],
+                    [  0.0000, 250.0000, -12.5000]])
+            >>> J_params  # d u / d(fx, fy, cx, cy) = (x / z, 0, 1, 0)
+            tensor([[0.1000, 0.0000, 1.0000, 0.0000],
+                    [0.0000, 0.0500, 0.0000, 1.0000]])
+        """
+        return self._jacobians("project", points, 3, "points")
+
+    def unproject_jacobian(self, pixels: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Unproject pixels and return the Jacobians of the rays for the pixels and parameters.
+
+        As ``project_jacobian``, by automatic differentiation of ``unproject`` (for the
+        iterative models, KB4 and RadTan, the implicit function theorem's derivative).
+
+        Args:
+            pixels: ``(*B, *S, 2)`` pixel coordinates, or ``(*S, 2)`` shared.
+
+        Returns:
+            ``(rays (*B, *S, 3), J_pixels (*B, *S, 3, 2), J_params (*B, *S, 3, P), valid
+            (*B, *S))`` with ``J_pixels[..., i, j] = d ray_i / d pixel_j``.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> cam = Pinhole(500.0, 500.0, 320.0, 240.0)
+            >>> rays, J_pixels, J_params, valid = cam.unproject_jacobian(torch.tensor([320.0, 240.0]))
+            >>> J_pixels  # at the centre a pixel turns the ray by 1 / f radians
+            tensor([[0.0020, 0.0000],
+                    [0.0000, 0.0020],
+                    [0.0000, 0.0000]])
+        """
+        return self._jacobians("unproject", pixels, 2, "pixels")
+
+    def _jacobians(self, method: str, inputs: Tensor, width: int, argument: str):
+        """``method`` (``"project"`` or ``"unproject"``) on ``inputs`` and its Jacobians for the
+        inputs' last dim and for the parameters.
+
+        For the inputs, reverse mode: each output depends on its own input only, so the
+        gradient of one output coordinate summed over the samples holds every sample's row
+        (a backward pass per coordinate). For the parameters, forward mode with all ``P``
+        tangents in one pass: the camera is replicated ``P`` times, replica ``j`` carrying
+        tangent ``e_j`` (a per-sample copy of the parameters would make the polynomial
+        models solve for their domain once per sample).
+        """
+        params, inputs, out_dtype = self._prepare(inputs, width, argument)
+        count = params.shape[-1]
+        shape = broadcast_shape(params.shape[:-1], inputs.shape[:-1])
+        batch = shape[: len(self.batch_shape)]
+        # cameras (*batch), one flat sample dim of inputs per camera
+        cam_params = params.detach().reshape(*params.shape[: len(batch)], count)
+        cam_params = cam_params.broadcast_to(*batch, count)
+        flat = inputs.detach().broadcast_to(*shape, width).reshape(*batch, -1, width)
+        with torch.enable_grad():
+            x = flat.clone().requires_grad_(True)
+            result, valid = getattr(self._like(cam_params), method)(x)
+            rows = []
+            for i in range(result.shape[-1]):
+                last = i == result.shape[-1] - 1
+                (row,) = torch.autograd.grad(result[..., i].sum(), x, retain_graph=not last)
+                rows.append(row)
+        J_inputs = torch.stack(rows, -2)
+        with forward_ad.dual_level():
+            primal = cam_params.expand(count, *batch, count).clone()
+            tangent = torch.eye(count, dtype=primal.dtype, device=primal.device)
+            tangent = tangent.reshape(count, *([1] * len(batch)), count).expand_as(primal)
+            dual = self._like(forward_ad.make_dual(primal, tangent.clone()))
+            _, derivative = forward_ad.unpack_dual(getattr(dual, method)(flat[None])[0])
+        if derivative is None:
+            derivative = torch.zeros(count, *result.shape, dtype=result.dtype)
+        J_params = torch.movedim(derivative.expand(count, *result.shape), 0, -1)
+        depth = result.shape[-1]
+        return (
+            result.detach().reshape(*shape, depth).to(out_dtype),
+            J_inputs.reshape(*shape, depth, width).to(out_dtype),
+            J_params.reshape(*shape, depth, count).to(out_dtype),
+            valid.reshape(shape),
+        )
+
+    # ----------------------------------------------------------------------------------------
     # the image plane
 
     def _image_size(self, size: Sequence[int] | None, what: str) -> tuple[int, int]:
