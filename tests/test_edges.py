@@ -122,7 +122,7 @@ def test_depth_of_a_turned_camera_is_the_range_to_the_walls():
     """Depth through a rotated camera (T_world_cam turns camera rays into the world by R):
     the distance along R ray to the first wall of an empty room, by the slab formula here."""
     from unicam import Pinhole
-    from unicam.convert import so3_exp
+    from unicam.geometry import so3_exp
     from unicam.synthetic import Room, render
 
     half = np.array([4.0, 2.5, 3.0])

@@ -41,7 +41,7 @@ def test_wrong_parameter_count(spec):
     count = len(spec.model.param_names)
     with pytest.raises(ValueError, match=rf"must have shape \(\*B, {count}\) in the order"):
         spec.model.from_params(torch.zeros(2, count + 1))
-    with pytest.raises(TypeError, match="positional arguments"):
+    with pytest.raises(TypeError, match=rf"takes {count} parameters"):
         spec.model(*spec.euroc, 1.0)
 
 
@@ -101,7 +101,7 @@ def test_bad_sizes():
 def test_unknown_model_name():
     assert get_model("EUCM") is EUCM
     with pytest.raises(
-        ValueError, match=r"unknown camera model 'kb9'; expected one of \['ds', 'eucm'"
+        ValueError, match=r"unknown camera model 'kb9'; expected one of \['cylindrical', 'ds'"
     ):
         get_model("kb9")
 

@@ -80,6 +80,9 @@ EXAMPLES = {
         (458.654, 457.296, 367.215, 248.375, -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
         (752, 480),
     ),
+    # the panoramic destinations (unicam's own format only)
+    "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
+    "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),
 }
 
 FORMAT_MODELS = {
@@ -1167,17 +1170,6 @@ def test_radtan_has_no_basalt_form(tmp_path):
         ValueError, match=r"camera 0 is RadTan \('radtan'\), which Basalt has no camera_type for"
     ):
         io.save(tmp_path / "x.json", example("radtan"), format="basalt")
-
-
-def test_missing_model_is_named(tmp_path, monkeypatch):
-    # A file that needs a model this installation lacks says which (kb4 and radtan landed
-    # separately); simulated here by hiding DS from the registry.
-    monkeypatch.delitem(unicam.MODELS, "ds")
-    with pytest.raises(
-        io.CalibrationError,
-        match=r"value0.intrinsics\[0\].camera_type: camera_type 'ds' needs unicam's 'ds' model",
-    ):
-        io.load(DATA / "euroc_ds_calib.json")
 
 
 # ------------------------------------------------------------------------------------------------

@@ -387,7 +387,8 @@ def test_outputs_are_finite_next_to_the_z_zero_plane(spec, dtype):
 
 
 def test_every_registered_model_has_a_spec():
-    assert sorted(MODELS) == sorted(SPEC_IDS)
+    # the panoramic destinations are tested by tests/test_panoramic.py (see test_registry.py)
+    assert sorted(MODELS) == sorted([*SPEC_IDS, "cylindrical", "equirectangular"])
 
 
 def test_warp_z_mask_is_the_ds_target_domain():
@@ -417,7 +418,8 @@ def test_mapping_error_does_not_depend_on_a_large_rotation():
     (focal lengths 0.1 % apart): turned by 100 degrees, a's rays leave b's field of view, so
     only an alignment that starts from the best rotation (Kabsch) fits every pixel; one that
     starts from the identity fits the few b still sees (0.19 px instead of 0.26 px)."""
-    from unicam.convert import mapping_error, so3_exp
+    from unicam.convert import mapping_error
+    from unicam.geometry import so3_exp
 
     a = Pinhole(400.0, 400.0, 375.5, 239.5, size=(752, 480), dtype=F64)
     b = Pinhole(400.4, 400.4, 375.5, 239.5, size=(752, 480), dtype=F64)

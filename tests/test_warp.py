@@ -5,7 +5,7 @@ import torch
 
 from unicam import DS, UCM, Pinhole
 from unicam.synthetic import reference_camera, render_sequence
-from unicam.warp import pixel_grid, synthesize, warp_grid
+from unicam.warp import OUTSIDE, pixel_grid, synthesize, warp_grid
 
 MODELS = ["pinhole", "ucm", "eucm", "ds"]
 SIZE = (96, 64)
@@ -76,7 +76,7 @@ def test_masks_cover_the_source_image_and_the_front():
     T[0, 3] = -1.0
     grid, valid = warp_grid(depth, T, camera, camera)
     assert not valid[0, 0, :, :20].any() and valid[0, 0, :, 60:].all()
-    assert (grid[~valid[:, 0]] == -2).all()
+    assert (grid[~valid[:, 0]] == OUTSIDE).all()
     # Turned around, a pinhole sees nothing in front of it; zero or negative depth is invalid.
     back = torch.diag(torch.tensor([-1.0, 1.0, -1.0, 1.0]))
     assert not warp_grid(depth, back, camera, camera)[1].any()

@@ -12,28 +12,21 @@ Example:
 
 # The submodules, so that `import unicam` is enough for unicam.io.load, unicam.rectify, ...
 from . import convert, io, learn, rectify, synthetic, warp
-from .base import Bound, CameraModel
-from .models import DS, EUCM, KB4, MODELS, UCM, Pinhole, RadTan
-from .models.cylindrical import Cylindrical
-from .models.equirectangular import Equirectangular
+from .base import Bound, CameraModel, FileForm, SpecialCase
+from .models import (
+    DS,
+    EUCM,
+    KB4,
+    MODELS,
+    UCM,
+    Cylindrical,
+    Equirectangular,
+    Pinhole,
+    RadTan,
+    get_model,
+)
 
 __version__ = "0.1.0"
-
-
-def get_model(name: str) -> type[CameraModel]:
-    """The camera model class registered under ``name`` (``"pinhole"``, ``"ucm"``, ...).
-
-    Example:
-        >>> get_model("ds").param_names
-        ('fx', 'fy', 'cx', 'cy', 'xi', 'alpha')
-    """
-    try:
-        return MODELS[name.lower()]
-    except (KeyError, AttributeError):
-        raise ValueError(
-            f"unknown camera model {name!r}; expected one of {sorted(MODELS)}"
-        ) from None
-
 
 __all__ = [
     "DS",
@@ -45,8 +38,10 @@ __all__ = [
     "UCM",
     "Bound",
     "CameraModel",
+    "FileForm",
     "Pinhole",
     "RadTan",
+    "SpecialCase",
     "get_model",
     "convert",
     "io",

@@ -8,8 +8,9 @@ the image-plane transforms (resize, crop, flip), lives here once.
 
 from __future__ import annotations
 
+import inspect
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar
 
@@ -17,7 +18,7 @@ import torch
 from torch import Tensor
 from torch.autograd import forward_ad
 
-__all__ = ["CameraModel", "Bound"]
+__all__ = ["Bound", "CameraModel", "FileForm", "SpecialCase"]
 
 _HALF_DTYPES = (torch.float16, torch.bfloat16)
 
@@ -71,6 +72,65 @@ class Bound:
 
 POSITIVE = Bound(0.0, math.inf, low_open=True)
 FINITE = Bound()
+
+
+@dataclass(frozen=True)
+class FileForm:
+    """How one calibration-file format writes a model: a model declares its forms in ``files``
+    and ``unicam.io`` builds its tables from them (a new model touches no table in io.py).
+
+    Attributes:
+        format: the file format, ``"basalt"``, ``"kalibr"`` or ``"euroc"``.
+        key: the format's name of the model: Basalt's ``(camera_type,)``, Kalibr's and
+            EuRoC's ``(camera_model, distortion_model)``.
+        intrinsics: the values of the format's intrinsics list, in the file's order, by
+            unicam's names (``unicam.io`` spells them as the format does: Kalibr's ``fu``
+            for ``fx``, ``r1`` for ``p1``, ...). Empty for a format with named values
+            (Basalt), which then holds exactly ``param_names``.
+        distortion: likewise, the values of the distortion list.
+        to_unicam: where the file's values are not the model's parameters (Kalibr's omni is
+            Mei's form of UCM): maps a dict of the file's values, keyed by the names above,
+            to a dict of the model's parameters; raises ``ValueError`` for values with no
+            equivalent. ``from_unicam`` is its inverse. None for a plain renaming.
+        from_unicam: see ``to_unicam``.
+
+    A model may have several forms in one format (all are read); ``save`` writes the first.
+
+    Example:
+        >>> from unicam import KB4
+        >>> [(form.format, form.key) for form in KB4.files]
+        [('basalt', ('kb4',)), ('kalibr', ('pinhole', 'equidistant')), ('euroc', ('pinhole', 'equidistant'))]
+    """
+
+    format: str
+    key: tuple[str, ...]
+    intrinsics: tuple[str, ...] = ()
+    distortion: tuple[str, ...] = ()
+    to_unicam: Callable[[dict[str, float]], dict[str, float]] | None = None
+    from_unicam: Callable[[dict[str, float]], dict[str, float]] | None = None
+
+
+@dataclass(frozen=True)
+class SpecialCase:
+    """Another model that a model contains exactly: the model with some of its parameters
+    fixed, the rest shared by name. ``unicam.convert.embed`` converts both ways with it.
+
+    Attributes:
+        model: the name of the contained model (``"ucm"`` in EUCM: EUCM with beta = 1).
+        values: the fixed parameters' values, by name (``{"beta": 1.0}``).
+        free: fixed parameters that do not matter for the identity (EUCM with alpha = 0 is
+            the pinhole whatever beta): converting into the contained model does not test
+            them; converting out of it sets them to ``values``.
+
+    Example:
+        >>> from unicam import EUCM
+        >>> EUCM.special_cases[0]
+        SpecialCase(model='ucm', values={'beta': 1.0}, free=())
+    """
+
+    model: str
+    values: dict[str, float]
+    free: tuple[str, ...] = ()
 
 
 def nonzero_sqrt(squared: Tensor, eps: float) -> tuple[Tensor, Tensor]:
@@ -549,6 +609,22 @@ def epsilon(dtype: torch.dtype) -> float:
     return torch.finfo(dtype).eps
 
 
+def _bind(model: str, names: Sequence[str], values: Sequence[Any], named: dict) -> tuple:
+    """Positional and named parameter values in the order of ``names``."""
+    for name in named:
+        if name not in names:
+            raise TypeError(f"{model} has no parameter {name!r}; it takes {tuple(names)}")
+    if len(values) > len(names):
+        raise TypeError(f"{model} takes {len(names)} parameters {tuple(names)}, got {len(values)}")
+    for name in names[: len(values)]:
+        if name in named:
+            raise TypeError(f"{model} got parameter {name!r} twice (by position and by name)")
+    missing = [name for name in names[len(values) :] if name not in named]
+    if missing:
+        raise TypeError(f"{model} is missing parameter(s) {', '.join(missing)}")
+    return (*values, *(named[name] for name in names[len(values) :]))
+
+
 def _as_size(size: Any, argument: str = "size") -> tuple[int, int] | None:
     if size is None:
         return None
@@ -622,6 +698,10 @@ class CameraModel:
     # domain), so that pixels past ``far_radius`` may be pulled in along their direction; such
     # a model calls a pixel past 8 ``far_radius`` invalid, which tells the driver to do so.
     far_rays_converge: ClassVar[bool] = False
+    # How the calibration-file formats name the model (see FileForm) and the models it contains
+    # exactly (see SpecialCase): io's tables and convert's embeddings come from these.
+    files: ClassVar[tuple[FileForm, ...]] = ()
+    special_cases: ClassVar[tuple[SpecialCase, ...]] = ()
 
     _params: Tensor
     _size: tuple[int, int] | None
@@ -629,14 +709,30 @@ class CameraModel:
     # ----------------------------------------------------------------------------------------
     # construction
 
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        # The constructor takes the parameters by position or by name, as param_names lists
+        # them: a model spells its parameters once. The signature says so to help() and IDEs.
+        super().__init_subclass__(**kwargs)
+        if "__init__" not in cls.__dict__:
+            parameter = inspect.Parameter
+            named = [parameter(n, parameter.POSITIONAL_OR_KEYWORD) for n in cls.param_names]
+            options = [
+                parameter(n, parameter.KEYWORD_ONLY, default=None)
+                for n in ("size", "dtype", "device")
+            ]
+            cls.__signature__ = inspect.Signature([*named, *options])
+
     def __init__(
         self,
         *values: Any,
         size: Sequence[int] | None = None,
         dtype: torch.dtype | None = None,
         device: torch.device | str | None = None,
+        **named: Any,
     ) -> None:
         names = type(self).param_names
+        if named:
+            values = _bind(type(self).__name__, names, values, named)
         if len(values) != len(names):
             raise TypeError(
                 f"{type(self).__name__} takes {len(names)} parameters {names}, got {len(values)}"
@@ -1135,7 +1231,9 @@ class CameraModel:
 
         Args:
             pixels: ``(*B, *S, 2)`` pixel coordinates.
-            depth: depth per pixel, broadcastable to ``(*B, *S)``; z-depth or range.
+            depth: depth per pixel, broadcastable with ``(*B, *S)`` (a batch of depth maps
+                ``(N, *S)`` with pixels ``(*S, 2)`` of a single camera gives ``N`` point sets);
+                z-depth or range.
             kind: ``"z"`` (points get ``z = depth``) or ``"range"`` (``|P| = depth``). Range is
                 the only one defined for rays at or past 90 degrees from the optical axis.
 
@@ -1155,12 +1253,14 @@ class CameraModel:
             raise TypeError("depth must be a floating torch.Tensor")
         rays, valid = self.unproject(pixels)
         try:
-            depth = torch.broadcast_to(depth, valid.shape).to(rays.dtype)
+            shape = broadcast_shape(depth.shape, valid.shape)
         except RuntimeError:
             raise ValueError(
                 f"depth of shape {tuple(depth.shape)} does not broadcast to the pixels' "
                 f"sample shape {tuple(valid.shape)}"
             ) from None
+        depth = torch.broadcast_to(depth, shape).to(rays.dtype)
+        valid = valid.expand(shape)
         if kind == "z":
             forward = rays[..., 2] > epsilon(rays.dtype)
             scale = safe_divide(depth, rays[..., 2], forward)

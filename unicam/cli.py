@@ -28,7 +28,8 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from . import __version__
-from .models import MODELS
+from .io import FORMATS
+from .models import MODELS, get_model
 
 __all__ = ["DEFAULT_MAX_FOV", "main", "parse_size"]
 
@@ -47,7 +48,6 @@ _FORMAT_NAMES = {
     "euroc": "EuRoC sensor.yaml",
     "unicam": "unicam JSON",
 }
-_WRITABLE = ("unicam", "basalt", "kalibr")  # unicam.io.FORMATS, without importing unicam.io yet
 
 
 class CommandError(Exception):
@@ -285,7 +285,7 @@ def _convert(args: argparse.Namespace, out: Any) -> None:
 
     _check_output(args.output)
     cameras, metadata = _load(args.calib)
-    model = MODELS[args.to]
+    model = get_model(args.to)
     for index, camera in enumerate(cameras):
         if camera.size is None and embed(camera, model) is None:
             raise CommandError(
@@ -486,7 +486,7 @@ def _parser() -> argparse.ArgumentParser:
     convert.add_argument("-o", "--output", required=True, metavar="OUT", help="file to write")
     convert.add_argument(
         "--format",
-        choices=_WRITABLE,
+        choices=FORMATS,
         default="unicam",
         help="format of OUT (default: unicam)",
     )

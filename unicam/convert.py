@@ -19,7 +19,9 @@ from torch import Tensor
 from torch.autograd import forward_ad
 
 from .base import CameraModel
-from .models import MODELS, UCM
+from .geometry import pixel_grid, so3_exp
+from .models import MODELS, UCM, get_model
+from .models.ucm import from_mei, to_mei
 
 __all__ = ["FitReport", "convert", "embed", "fit", "from_omnidir", "mapping_error", "to_omnidir"]
 
@@ -29,54 +31,64 @@ Target = type[CameraModel] | str
 RIM = 2.0
 
 
-def _model(target: Target) -> type[CameraModel]:
-    if isinstance(target, str):
-        if target.lower() not in MODELS:
-            raise ValueError(f"unknown camera model {target!r}; expected one of {sorted(MODELS)}")
-        return MODELS[target.lower()]
-    if not (isinstance(target, type) and issubclass(target, CameraModel)):
-        raise TypeError(f"target must be a camera model class or name, got {target!r}")
-    return target
-
-
 # ---------------------------------------------------------------------------------------------
-# exact embeddings: (source, target) -> (condition on the source's extra parameters, new extra)
-
-_Extra = Callable[[Tensor], Tensor]
+# exact embeddings, from the models' own SpecialCase declarations
 
 
-def _append(*values: float) -> _Extra:
-    return lambda extra: torch.cat(
-        (extra, extra.new_tensor(values).expand(*extra.shape[:-1], len(values))), -1
-    )
+def _special_case(src: type[CameraModel], target: type[CameraModel]):
+    """``(case, into_special)``: the declaration relating the two models, and whether it is
+    ``target`` that is the special case of ``src``; None when neither contains the other."""
+    for case in src.special_cases:
+        if case.model == target.name:
+            return case, True
+    for case in target.special_cases:
+        if case.model == src.name:
+            return case, False
+    return None
 
 
-def _zero(indices: Sequence[int], values: Sequence[float] = ()) -> Callable[[Tensor], Tensor]:
-    """The condition that the extra parameters at ``indices`` equal ``values`` (default 0)."""
-    values = list(values) or [0.0] * len(indices)
-    return lambda extra: (extra[..., list(indices)] == extra.new_tensor(values)).all()
+def _embedding(src: type[CameraModel], target: type[CameraModel]):
+    """``(condition, params)`` for ``src -> target``, or None: ``condition(params)`` says whether
+    a source camera's ``(*B, P)`` parameters lie in the embedding's domain, ``params(params)``
+    maps them to the target's, by name."""
+    found = _special_case(src, target)
+    if found is None:
+        return None
+    case, into_special = found
+    if into_special:  # the general src with the fixed values is the special target
+        tested = [n for n in case.values if n not in case.free]
+        index = [src.param_names.index(n) for n in tested]
+        wanted = [case.values[n] for n in tested]
+        picked = [src.param_names.index(n) for n in target.param_names]
+
+        def condition(params: Tensor) -> Tensor:
+            return (params[..., index] == params.new_tensor(wanted)).all()
+
+        return condition, lambda params: params[..., picked]
+
+    def extend(params: Tensor) -> Tensor:
+        columns = []
+        for name in target.param_names:
+            if name in src.param_names:
+                i = src.param_names.index(name)
+                columns.append(params[..., i : i + 1])
+            else:
+                columns.append(params.new_full((*params.shape[:-1], 1), case.values[name]))
+        return torch.cat(columns, -1)
+
+    return (lambda params: torch.tensor(True)), extend
 
 
-def _always(extra: Tensor) -> Tensor:
-    return torch.tensor(True)
-
-
-EMBEDDINGS: dict[tuple[str, str], tuple[Callable[[Tensor], Tensor], _Extra]] = {
-    ("pinhole", "ucm"): (_always, _append(0.0)),
-    ("pinhole", "eucm"): (_always, _append(0.0, 1.0)),
-    ("pinhole", "ds"): (_always, _append(0.0, 0.0)),
-    ("ucm", "eucm"): (_always, _append(1.0)),
-    ("ucm", "ds"): (_always, lambda e: torch.cat((torch.zeros_like(e), e), -1)),
-    ("ucm", "pinhole"): (_zero([0]), lambda e: e[..., :0]),
-    ("eucm", "ucm"): (_zero([1], [1.0]), lambda e: e[..., :1]),
-    ("eucm", "pinhole"): (_zero([0]), lambda e: e[..., :0]),
-    ("ds", "ucm"): (_zero([0]), lambda e: e[..., 1:]),
-    ("ds", "pinhole"): (_zero([0, 1]), lambda e: e[..., :0]),  # DS(alpha=0) alone is Mei
-    ("pinhole", "radtan"): (_always, _append(0.0, 0.0, 0.0, 0.0)),
-    ("radtan", "pinhole"): (_zero([0, 1, 2, 3]), lambda e: e[..., :0]),
+EMBEDDINGS: dict[tuple[str, str], tuple[Callable[[Tensor], Tensor], Callable[[Tensor], Tensor]]] = {
+    (a.name, b.name): rule
+    for a in MODELS.values()
+    for b in MODELS.values()
+    if (rule := _embedding(a, b)) is not None
 }
 """The exact identities between models (design.md): EUCM(beta=1) == UCM, DS(xi=0) == UCM,
-UCM(alpha=0) == Pinhole, RadTan(0) == Pinhole, and their compositions. Keyed by model names."""
+UCM(alpha=0) == Pinhole, RadTan(0) == Pinhole, and their compositions, keyed by model names:
+``(condition, params)`` on the full ``(*B, P)`` parameters. Derived from the models'
+``special_cases`` (which ``embed`` reads directly, so a model registered later counts too)."""
 
 
 def embed(src: CameraModel, target: Target) -> CameraModel | None:
@@ -93,17 +105,16 @@ def embed(src: CameraModel, target: Target) -> CameraModel | None:
         >>> embed(DS(181.4, 188.9, 186.4, 132.6, -0.23, 0.571), UCM) is None
         True
     """
-    model = _model(target)
+    model = get_model(target)
     if type(src) is model:
         return src
-    rule = EMBEDDINGS.get((src.name, model.name))
+    rule = _embedding(type(src), model)
     if rule is None:
         return None
-    condition, extra = rule
-    params = src.params
-    if not bool(condition(params[..., 4:].detach())):
+    condition, params = rule
+    if not bool(condition(src.params.detach())):
         return None
-    return model.from_params(torch.cat((params[..., :4], extra(params[..., 4:])), -1), src.size)
+    return model.from_params(params(src.params), src.size)
 
 
 def from_omnidir(
@@ -138,18 +149,8 @@ def from_omnidir(
             "omnidir distortion D is not zero: Mei with distortion is not UCM; fit it instead"
         )
     xi = float(np.asarray(xi, dtype=np.float64).reshape(-1)[0])
-    if not xi >= 0:
-        raise ValueError(f"xi must be >= 0 for UCM, got {xi}")
-    alpha = xi / (1 + xi)
-    return UCM(
-        K[0, 0] * (1 - alpha),
-        K[1, 1] * (1 - alpha),
-        K[0, 2],
-        K[1, 2],
-        alpha,
-        size=size,
-        dtype=torch.float64,
-    )
+    fx, fy, alpha = from_mei(float(K[0, 0]), float(K[1, 1]), xi)
+    return UCM(fx, fy, K[0, 2], K[1, 2], alpha, size=size, dtype=torch.float64)
 
 
 def to_omnidir(camera: UCM) -> tuple[np.ndarray, float]:
@@ -165,8 +166,8 @@ def to_omnidir(camera: UCM) -> tuple[np.ndarray, float]:
     fx, fy, cx, cy, alpha = camera.params.tolist()
     if alpha >= 1:
         raise ValueError("UCM with alpha = 1 has xi = infinity in Mei's form")
-    K = np.array([[fx / (1 - alpha), 0.0, cx], [0.0, fy / (1 - alpha), cy], [0.0, 0.0, 1.0]])
-    return K, alpha / (1 - alpha)
+    gamma_x, gamma_y, xi = to_mei(fx, fy, alpha)
+    return np.array([[gamma_x, 0.0, cx], [0.0, gamma_y, cy], [0.0, 0.0, 1.0]]), xi
 
 
 # ---------------------------------------------------------------------------------------------
@@ -222,14 +223,7 @@ def _pixel_grid(size: tuple[int, int], step: int | None, dtype: torch.dtype, dev
     width, height = size
     if step is None:
         step = max(1, int(math.sqrt(width * height / 50_000)))
-    if step < 1:
-        raise ValueError(f"step must be a positive number of pixels, got {step}")
-    v, u = torch.meshgrid(
-        torch.arange(0, height, step, dtype=dtype, device=device),
-        torch.arange(0, width, step, dtype=dtype, device=device),
-        indexing="ij",
-    )
-    return torch.stack((u, v), -1).reshape(-1, 2)
+    return pixel_grid(height, width, dtype, device, step=step).reshape(-1, 2)
 
 
 def _size(camera: CameraModel, size) -> tuple[int, int]:
@@ -385,7 +379,7 @@ def fit(
         >>> round(report.rms.item(), 2), round(ucm.alpha.item(), 2)
         (0.1, 0.65)
     """
-    model = _model(target)
+    model = get_model(target)
     size = _size(src, size)
     camera = src.detach().to(torch.float64)
     pixels = _pixel_grid(size, step, torch.float64, camera.device)
@@ -464,7 +458,7 @@ def convert(
         ...
         ValueError: no exact conversion from EUCM to DS: pass allow_fit=True to fit one (or call unicam.convert.fit)
     """
-    model = _model(target)
+    model = get_model(target)
     exact = embed(src, model)
     if exact is not None:
         zero = torch.zeros(src.batch_shape, dtype=src.dtype, device=src.device)
@@ -479,29 +473,6 @@ def convert(
 
 # ---------------------------------------------------------------------------------------------
 # mapping error
-
-
-def so3_exp(omega: Tensor) -> Tensor:
-    """Rotation matrices ``(*B, 3, 3)`` from axis-angle vectors ``(*B, 3)`` (Rodrigues),
-    with a finite value and gradient at zero.
-
-    Example:
-        >>> so3_exp(torch.tensor([0.0, 0.0, math.pi / 2])).round(decimals=6)
-        tensor([[ 0., -1.,  0.],
-                [ 1.,  0.,  0.],
-                [ 0.,  0.,  1.]])
-    """
-    theta2 = (omega * omega).sum(-1, keepdim=True)[..., None]
-    small = theta2 < 1e-12
-    safe = torch.where(small, torch.ones_like(theta2), theta2)
-    theta = torch.sqrt(safe)
-    a = torch.where(small, 1 - theta2 / 6, torch.sin(theta) / theta)
-    b = torch.where(small, 0.5 - theta2 / 24, (1 - torch.cos(theta)) / safe)
-    x, y, z = omega.unbind(-1)
-    zero = torch.zeros_like(x)
-    W = torch.stack((zero, -z, y, z, zero, -x, -y, x, zero), -1).reshape(*omega.shape[:-1], 3, 3)
-    eye = torch.eye(3, dtype=omega.dtype, device=omega.device)
-    return eye + a * W + b * (W @ W)
 
 
 def _align(source: Tensor, target: Tensor, weight: Tensor) -> Tensor:

@@ -40,7 +40,7 @@ from typing import Any
 import torch
 
 from . import models as _models
-from .base import CameraModel
+from .base import CameraModel, FileForm
 
 __all__ = ["FORMATS", "CalibrationError", "Metadata", "load", "save"]
 
@@ -132,105 +132,96 @@ class Metadata:
 # the format tables: which file names mean which unicam model, in which order
 
 
-# Basalt's camera_type -> unicam model. Basalt names the parameters exactly as unicam does
-# (fx fy cx cy, then alpha / alpha beta / xi alpha / k1..k4), in the same order, so the names
-# come from the model class itself. Basalt's fov, bal and pinhole-radtan8 have no unicam model.
-_BASALT = {"pinhole": "pinhole", "ucm": "ucm", "eucm": "eucm", "ds": "ds", "kb4": "kb4"}
+# The tables are built from the models' own declarations (``CameraModel.files``, a
+# ``FileForm`` per format the model has a name in), each time a file is read or written, so
+# that they follow the registry (``unicam.models.MODELS``); nothing here names a model. What is
+# here is each format's own vocabulary: how it spells unicam's parameter names, which names it
+# knows (for messages that tell a format's camera unicam lacks from a typo).
+
+# Basalt's camera types that have no unicam model.
 _BASALT_UNMODELLED = ("fov", "bal", "pinhole-radtan8")
 
-
-def _renamed(names: dict[str, str]) -> tuple[Callable, Callable]:
-    """Converters that only rename parameters (file name -> unicam name and back)."""
-    back = {unicam: own for own, unicam in names.items()}
-    return (
-        lambda values: {names.get(k, k): v for k, v in values.items()},
-        lambda values: {back.get(k, k): v for k, v in values.items()},
-    )
-
-
-_KALIBR_LINEAR = {"fu": "fx", "fv": "fy", "pu": "cx", "pv": "cy"}
-
-
-def _omni_to_ucm(values: dict[str, float]) -> dict[str, float]:
-    # Kalibr's omni is Mei's model: u = gamma x / (z + xi |P|) + pu. Dividing numerator and
-    # denominator by (1 + xi) gives UCM's u = f x / (alpha |P| + (1 - alpha) z) + cx with
-    # alpha = xi / (1 + xi) and f = gamma / (1 + xi) = gamma (1 - alpha).
-    xi = values["xi"]
-    if not xi >= 0:
-        raise ValueError(
-            f"omni xi must be >= 0 for a UCM camera (alpha = xi / (1 + xi) in [0, 1)), got {xi:g}"
-        )
-    return {
-        "fx": values["fu"] / (1 + xi),
-        "fy": values["fv"] / (1 + xi),
-        "cx": values["pu"],
-        "cy": values["pv"],
-        "alpha": xi / (1 + xi),
-    }
-
-
-def _ucm_to_omni(values: dict[str, float]) -> dict[str, float]:
-    alpha = values["alpha"]
-    if alpha >= 1:
-        raise ValueError(
-            "UCM alpha = 1 has no Kalibr omni form (xi = alpha / (1 - alpha) is infinite)"
-        )
-    return {
-        "xi": alpha / (1 - alpha),
-        "fu": values["fx"] / (1 - alpha),
-        "fv": values["fy"] / (1 - alpha),
-        "pu": values["cx"],
-        "pv": values["cy"],
-    }
+# Each format's spelling of unicam's parameter names (names not listed are spelt alike).
+# Kalibr calls the tangential coefficients p1, p2 r1, r2.
+_SPELLING = {
+    "kalibr": {"fx": "fu", "fy": "fv", "cx": "pu", "cy": "pv", "p1": "r1", "p2": "r2"},
+    "euroc": {"fx": "fu", "fy": "fv", "cx": "cu", "cy": "cv"},
+}
 
 
 @dataclass(frozen=True)
 class _Form:
-    """One camera layout of a YAML format: the unicam model and the file's own parameter names.
+    """One camera layout of a format: the unicam model and the file's own parameter names.
 
     ``intrinsics`` and ``distortion`` are the file's names in the file's order; ``to_unicam``
     and ``from_unicam`` map a dict of the file's names to unicam's names and back.
     """
 
-    model: str
+    model: type[CameraModel]
     intrinsics: tuple[str, ...]
     distortion: tuple[str, ...]
     to_unicam: Callable[[dict[str, float]], dict[str, float]]
     from_unicam: Callable[[dict[str, float]], dict[str, float]]
 
 
-_PLAIN = _renamed(_KALIBR_LINEAR)
-_RADTAN = _renamed({**_KALIBR_LINEAR, "r1": "p1", "r2": "p2"})  # Kalibr calls p1, p2 r1, r2
+def _identity(values: dict[str, float]) -> dict[str, float]:
+    return values
 
-# (camera_model, distortion_model) -> form. Kalibr's radtan and equidistant are OpenCV's
-# radial-tangential [k1, k2, p1, p2] and fisheye (Kannala-Brandt) [k1, k2, k3, k4] models.
-_KALIBR = {
-    ("pinhole", "none"): _Form("pinhole", ("fu", "fv", "pu", "pv"), (), *_PLAIN),
-    ("pinhole", "radtan"): _Form(
-        "radtan", ("fu", "fv", "pu", "pv"), ("k1", "k2", "r1", "r2"), *_RADTAN
-    ),
-    ("pinhole", "equidistant"): _Form(
-        "kb4", ("fu", "fv", "pu", "pv"), ("k1", "k2", "k3", "k4"), *_PLAIN
-    ),
-    ("omni", "none"): _Form("ucm", ("xi", "fu", "fv", "pu", "pv"), (), _omni_to_ucm, _ucm_to_omni),
-    ("ds", "none"): _Form("ds", ("xi", "alpha", "fu", "fv", "pu", "pv"), (), *_PLAIN),
-    ("eucm", "none"): _Form("eucm", ("alpha", "beta", "fu", "fv", "pu", "pv"), (), *_PLAIN),
-}
+
+def _form(model: type[CameraModel], declared: FileForm) -> _Form:
+    spelling = _SPELLING.get(declared.format, {})
+    own = declared.intrinsics + declared.distortion  # unicam's names of the file's values
+    if not own:  # a format of named values (Basalt): the model's own names
+        own = model.param_names
+    file_names = tuple(spelling.get(name, name) for name in own)
+    renamed = dict(zip(file_names, own, strict=True))
+    back = dict(zip(own, file_names, strict=True))
+    inward = declared.to_unicam or _identity
+    outward = declared.from_unicam or _identity
+    count = len(declared.intrinsics) or len(own)
+    return _Form(
+        model,
+        file_names[:count],
+        file_names[count:],
+        lambda values: inward({renamed[k]: v for k, v in values.items()}),
+        lambda values: {back[k]: v for k, v in outward(values).items()},
+    )
+
+
+def _table(format: str) -> dict[tuple[str, ...], _Form]:
+    """Every registered model's forms in ``format``, by the format's key; in the order of the
+    format's vocabulary where it has one (Kalibr's), else of the registry."""
+    table: dict[tuple[str, ...], _Form] = {}
+    for model in _models.MODELS.values():
+        for declared in model.files:
+            if declared.format == format and declared.key not in table:
+                table[declared.key] = _form(model, declared)
+    if format == "kalibr":
+
+        def order(key: tuple[str, ...]) -> tuple[int, int]:
+            camera, distortion = key
+            known = _KALIBR_CAMERA_MODELS, _KALIBR_DISTORTIONS
+            return tuple(v.index(k) if k in v else len(v) for v, k in zip(known, key, strict=True))
+
+        table = {key: table[key] for key in sorted(table, key=order)}
+    return table
+
+
+def _writer_forms(format: str) -> dict[str, tuple[tuple[str, ...], _Form]]:
+    """Model name -> the key and form ``save`` writes it with: the model's first in ``format``."""
+    forms: dict[str, tuple[tuple[str, ...], _Form]] = {}
+    for model in _models.MODELS.values():
+        for declared in model.files:
+            if declared.format == format and model.name not in forms:
+                forms[model.name] = (declared.key, _form(model, declared))
+    return forms
+
+
 _KALIBR_CAMERA_MODELS = ("pinhole", "omni", "ds", "eucm")
 _KALIBR_DISTORTIONS = ("none", "radtan", "equidistant", "fov")
 _KALIBR_CAMERA_KEYS = ("camera_model", "intrinsics", "distortion_model", "distortion_coeffs")
 _KALIBR_CAMERA_KEYS += ("resolution",)
 
-_EUROC_LINEAR = {"fu": "fx", "fv": "fy", "cu": "cx", "cv": "cy"}
-_EUROC_PLAIN = _renamed(_EUROC_LINEAR)
-_EUROC = {
-    ("pinhole", "radial-tangential"): _Form(
-        "radtan", ("fu", "fv", "cu", "cv"), ("k1", "k2", "p1", "p2"), *_EUROC_PLAIN
-    ),
-    ("pinhole", "equidistant"): _Form(
-        "kb4", ("fu", "fv", "cu", "cv"), ("k1", "k2", "k3", "k4"), *_EUROC_PLAIN
-    ),
-}
 _EUROC_CAMERA_KEYS = (
     "camera_model",
     "intrinsics",
@@ -242,7 +233,7 @@ _EUROC_CAMERA_KEYS = (
 _CAM_KEY = re.compile(r"cam(0|[1-9][0-9]*)")
 
 
-def _combinations(table: dict[tuple[str, str], _Form]) -> str:
+def _combinations(table: dict[tuple[str, ...], _Form]) -> str:
     return ", ".join(f"{c}+{d}" for c, d in table)
 
 
@@ -331,16 +322,6 @@ class _Reader:
                 )
         return values[0], values[1]
 
-    def model(self, name: str, where: str, context: str) -> type[CameraModel]:
-        model = _models.MODELS.get(name)
-        if model is None:
-            raise self.error(
-                where,
-                f"{context} needs unicam's {name!r} model, which this installation does not "
-                f"have (it has {', '.join(sorted(_models.MODELS))})",
-            )
-        return model
-
 
 @dataclass
 class _Parsed:
@@ -367,7 +348,7 @@ def _build(reader: _Reader, parsed: list[_Parsed]) -> list[CameraModel]:
         if set(camera.values) != set(camera.model.param_names):  # a table out of step
             raise RuntimeError(
                 f"unicam.io gives {camera.model.name!r} the parameters {sorted(camera.values)}, "
-                f"but the model takes {list(camera.model.param_names)}: update io.py's tables"
+                f"but the model takes {list(camera.model.param_names)}: check the model's FileForm declarations (CameraModel.files)"
             )
         params = torch.tensor(
             [camera.values[name] for name in camera.model.param_names], dtype=torch.float64
@@ -400,6 +381,7 @@ def _read_basalt(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metada
             f"expected one [width, height] per camera ({len(intrinsics)} in value0.intrinsics), "
             f"got {len(resolution)}",
         )
+    basalt = _table("basalt")
     parsed, extras = [], []
     for index, entry in enumerate(intrinsics):
         where = f"value0.intrinsics[{index}]"
@@ -407,18 +389,20 @@ def _read_basalt(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metada
         camera_type = reader.string(
             reader.require(entry, "camera_type", where), f"{where}.camera_type"
         )
-        if camera_type not in _BASALT:
+        form = basalt.get((camera_type,))
+        if form is None:
             known = (
                 "Basalt's, but not modelled by unicam"
                 if camera_type in _BASALT_UNMODELLED
                 else "unknown"
             )
+            names = ", ".join(key[0] for key in basalt)
             raise reader.error(
                 f"{where}.camera_type",
-                f"camera_type {camera_type!r} is {known}; unicam reads {', '.join(_BASALT)}",
+                f"camera_type {camera_type!r} is {known}; unicam reads {names}",
             )
         context = f"camera_type {camera_type!r}"
-        model = reader.model(_BASALT[camera_type], f"{where}.camera_type", context)
+        model = form.model
         values = reader.named(
             reader.require(entry, "intrinsics", where),
             f"{where}.intrinsics",
@@ -436,7 +420,7 @@ def _read_form(
     reader: _Reader,
     entry: dict,
     prefix: str,
-    table: dict[tuple[str, str], _Form],
+    table: dict[tuple[str, ...], _Form],
     known: str,  # introduces the list of known names in messages
     coefficients_key: str,
     camera_models: Sequence[str],
@@ -487,9 +471,7 @@ def _read_form(
         values = form.to_unicam(values)
     except ValueError as error:
         raise reader.error(at("intrinsics"), str(error)) from None
-    # The model last: a file's own mistakes are reported even where a model is missing.
-    model = reader.model(form.model, at("camera_model"), f"{context} + {distortion!r}")
-    return _Parsed(model, values, size, at("intrinsics"))
+    return _Parsed(form.model, values, size, at("intrinsics"))
 
 
 def _read_kalibr(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metadata]:
@@ -509,7 +491,7 @@ def _read_kalibr(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metada
                 reader,
                 entry,
                 prefix,
-                _KALIBR,
+                _table("kalibr"),
                 "Kalibr's are",
                 "distortion_coeffs",
                 _KALIBR_CAMERA_MODELS,
@@ -522,13 +504,14 @@ def _read_kalibr(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metada
 
 
 def _read_euroc(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metadata]:
-    camera_models = sorted({c for c, _ in _EUROC})
-    distortions = sorted({d for _, d in _EUROC})
+    table = _table("euroc")
+    camera_models = sorted({c for c, _ in table})
+    distortions = sorted({d for _, d in table})
     camera = _read_form(
         reader,
         document,
         "",
-        _EUROC,
+        table,
         "unicam reads EuRoC's",
         "distortion_coefficients",
         camera_models,
@@ -564,10 +547,13 @@ def _read_unicam(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metada
                     where, f"unexpected {key!r}; expected model, params, size, metadata"
                 )
         name = reader.string(reader.require(entry, "model", where), f"{where}.model")
-        if name not in _models.MODELS:
+        try:
+            model = _models.get_model(name)
+        except ValueError:
             known = ", ".join(sorted(_models.MODELS))
-            raise reader.error(f"{where}.model", f"unknown model {name!r}; expected one of {known}")
-        model = _models.MODELS[name]
+            raise reader.error(
+                f"{where}.model", f"unknown model {name!r}; expected one of {known}"
+            ) from None
         values = reader.named(
             reader.require(entry, "params", where),
             f"{where}.params",
@@ -845,19 +831,19 @@ def _write_unicam(cameras: list[CameraModel], metadata: Metadata) -> str:
 
 
 def _write_basalt(cameras: list[CameraModel], metadata: Metadata) -> str:
-    by_model = {model: camera_type for camera_type, model in _BASALT.items()}
+    by_model = _writer_forms("basalt")
     intrinsics, resolution = [], []
     _no_clash(
         metadata.file, lambda key: key in ("intrinsics", "resolution"), "file", "a Basalt file"
     )
     for index, camera in enumerate(cameras):
-        camera_type = by_model.get(camera.name)
-        if camera_type is None:
+        if camera.name not in by_model:
             raise ValueError(
                 f"camera {index} is {type(camera).__name__} ({camera.name!r}), which Basalt has "
-                f"no camera_type for; Basalt files hold {', '.join(_BASALT.values())}"
+                f"no camera_type for; Basalt files hold {', '.join(by_model)}"
             )
-        entry = {"camera_type": camera_type, "intrinsics": _values(camera)}
+        (camera_type,), form = by_model[camera.name]
+        entry = {"camera_type": camera_type, "intrinsics": form.from_unicam(_values(camera))}
         if metadata.cameras:
             _no_clash(
                 metadata.cameras[index],
@@ -885,17 +871,17 @@ def _write_basalt(cameras: list[CameraModel], metadata: Metadata) -> str:
 
 
 def _write_kalibr(cameras: list[CameraModel], metadata: Metadata) -> str:
-    by_model = {form.model: key for key, form in _KALIBR.items()}
+    by_model = _writer_forms("kalibr")
     _no_clash(metadata.file, _is_cam_key, "file", "a Kalibr camchain")
     document: dict[str, Any] = {}
     for index, camera in enumerate(cameras):
-        key = by_model.get(camera.name)
-        if key is None:
+        if camera.name not in by_model:
             raise ValueError(
                 f"camera {index} is {type(camera).__name__} ({camera.name!r}), which a Kalibr "
-                f"camchain cannot hold; Kalibr holds {', '.join(f.model for f in _KALIBR.values())}"
+                "camchain cannot hold; Kalibr holds "
+                + ", ".join(form.model.name for form in _table("kalibr").values())
             )
-        form = _KALIBR[key]
+        key, form = by_model[camera.name]
         try:
             values = form.from_unicam(_values(camera))
         except ValueError as error:

@@ -17,6 +17,7 @@ import torch
 from torch import Tensor
 
 from .base import CameraModel, _as_size, inside_image
+from .geometry import pixel_grid, pixel_planes, to_grid
 from .models import Pinhole
 
 __all__ = ["INVALID", "pinhole_for", "remap_grid", "remap_maps", "source_pixels", "undistort_image"]
@@ -98,12 +99,7 @@ def source_pixels(
         dst.batch_shape,
         rotation.shape[:-2] if rotation is not None else torch.Size(),
     )
-    v, u = torch.meshgrid(
-        torch.arange(height, dtype=dtype, device=device),
-        torch.arange(width, dtype=dtype, device=device),
-        indexing="ij",
-    )
-    grid = torch.stack((u, v), -1).reshape(*([1] * len(batch)), height, width, 2)
+    grid = pixel_grid(height, width, dtype, device).reshape(*([1] * len(batch)), height, width, 2)
     rays, valid = dst.to(dtype).unproject(grid)
     if rotation is not None:
         rotation = rotation.reshape(
@@ -131,14 +127,9 @@ def _plane_maps(
     """
     width, height = size
     dtype, device = dst.dtype, dst.device
-    if torch.compiler.is_compiling():
-        # One flat pixel index: inductor then fuses the whole map into a single loop, where
-        # the (H, W) planes of expand split it in two (1.0 ms against 3.3 ms at 752 x 480).
-        index = torch.arange(width * height, device=device)
-        u, v = (index % width).to(dtype), (index // width).to(dtype)
-    else:
-        u = torch.arange(width, dtype=dtype, device=device).expand(height, width)
-        v = torch.arange(height, dtype=dtype, device=device)[:, None].expand(height, width)
+    # Compiled, one flat pixel index: inductor then fuses the whole map into a single loop,
+    # where the (H, W) planes of expand split it in two (1.0 ms against 3.3 ms at 752 x 480).
+    u, v = pixel_planes(height, width, dtype, device, flat=torch.compiler.is_compiling())
     fx, fy, cx, cy, *extra = dst.params.unbind(-1)
     x, y, z, valid = type(dst)._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
     if R is not None:
@@ -248,7 +239,8 @@ def remap_grid(
 
     Returns:
         ``(grid, valid)``: ``(*B, H, W, 2)`` normalised coordinates and the ``(*B, H, W)``
-        mask; invalid entries lie far outside ``[-1, 1]``, so ``padding_mode="zeros"`` gives 0.
+        mask; invalid entries hold ``unicam.geometry.OUTSIDE``, outside ``[-1, 1]``, so
+        ``padding_mode="zeros"`` gives 0.
 
     Example:
         >>> import torch.nn.functional as F
@@ -260,11 +252,7 @@ def remap_grid(
     """
     width, height = src._image_size(src_size, "remap_grid")
     pixels, valid = source_pixels(src.with_size((width, height)), dst, size, R)
-    scale = pixels.new_tensor([2.0 / width, 2.0 / height])
-    grid = (2 * pixels + 1) / pixels.new_tensor([width, height]) - 1
-    # Keep invalid entries far out (INVALID maps to about -2e4 / W, well outside [-1, 1]).
-    grid = torch.where(valid[..., None], grid, torch.full_like(grid, INVALID) * scale)
-    return grid, valid
+    return to_grid(pixels, valid, (width, height)), valid
 
 
 def undistort_image(

@@ -36,7 +36,7 @@ import torch
 from torch import Tensor
 
 from .base import CameraModel, _as_size
-from .convert import so3_exp
+from .geometry import pixel_grid, so3_exp
 
 __all__ = [
     "Room",
@@ -295,13 +295,7 @@ def _subpixel_grid(size: tuple[int, int], supersample: int, dtype, device) -> Te
     offsets = (torch.arange(supersample, dtype=dtype, device=device) + 0.5) / supersample - 0.5
     oy, ox = torch.meshgrid(offsets, offsets, indexing="ij")
     sub = torch.stack((ox.reshape(-1), oy.reshape(-1)), -1)
-    v, u = torch.meshgrid(
-        torch.arange(height, dtype=dtype, device=device),
-        torch.arange(width, dtype=dtype, device=device),
-        indexing="ij",
-    )
-    centres = torch.stack((u, v), -1)
-    return centres[:, :, None, :] + sub
+    return pixel_grid(height, width, dtype, device)[:, :, None, :] + sub
 
 
 def render(

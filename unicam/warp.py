@@ -30,30 +30,10 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .base import CameraModel, _as_size, epsilon, safe_divide
+from .base import CameraModel, _as_size
+from .geometry import OUTSIDE, pixel_grid, to_grid
 
-__all__ = ["pixel_grid", "synthesize", "warp_grid"]
-
-#: Where invalid pixels point in the normalised grid: outside [-1, 1], so grid_sample with
-#: zero padding reads zeros there, and no gradient reaches anything through them.
-OUTSIDE = -2.0
-
-
-def pixel_grid(height: int, width: int, dtype=None, device=None) -> Tensor:
-    """Pixel centres ``(H, W, 2)`` as ``(u, v)``; the top-left pixel's centre is (0, 0).
-
-    Example:
-        >>> grid = pixel_grid(2, 3)
-        >>> grid.shape, grid[1, 2]
-        (torch.Size([2, 3, 2]), tensor([2., 1.]))
-    """
-    dtype = dtype or torch.get_default_dtype()
-    v, u = torch.meshgrid(
-        torch.arange(height, dtype=dtype, device=device),
-        torch.arange(width, dtype=dtype, device=device),
-        indexing="ij",
-    )
-    return torch.stack((u, v), -1)
+__all__ = ["OUTSIDE", "pixel_grid", "synthesize", "warp_grid"]
 
 
 def _batch_pixels(camera: CameraModel, pixels: Tensor) -> Tensor:
@@ -127,27 +107,16 @@ def warp_grid(
     dtype = torch.promote_types(depth.dtype, target.dtype)
     pixels = pixel_grid(height, width, dtype, depth.device)
 
-    rays, valid_target = target.unproject(_batch_pixels(target, pixels))  # (B|1, H, W, 3)
     d = depth[:, 0].to(dtype)
-    positive = d > min_depth
-    if kind == "z":
-        forward = rays[..., 2] > epsilon(rays.dtype)
-        scale = safe_divide(d, rays[..., 2], forward & positive)
-        valid = valid_target & forward & positive
-    else:
-        scale = d
-        valid = valid_target & positive
-    points = rays * scale[..., None]  # (B, H, W, 3)
+    points, valid = target.unproject_depth(_batch_pixels(target, pixels), d, kind)  # (B, H, W, 3)
+    valid = valid & (d > min_depth)
     T = T_src_tgt.to(dtype)
     R, t = T[:, None, None, :3, :3], T[:, None, None, :3, 3]
     moved = (R @ points[..., None])[..., 0] + t
     projected, valid_source = source.project(moved)
     inside = source.in_image(projected, size)
     valid = valid & valid_source & inside
-    scale_uv = projected.new_tensor([2.0 / size[0], 2.0 / size[1]])
-    grid = (2 * projected + 1) * scale_uv / 2 - 1
-    grid = torch.where(valid[..., None], grid, torch.full_like(grid, OUTSIDE))
-    return grid, valid[:, None]
+    return to_grid(projected, valid, size), valid[:, None]
 
 
 def synthesize(

@@ -4,18 +4,16 @@ from __future__ import annotations
 
 import argparse
 
+from unicam import cli as unicam_cli
+
 DESCRIPTION = (
     "Self-calibration from raw video: learn a camera's intrinsics with depth and pose networks."
 )
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    try:
-        width, height = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"size must be WxH, for example 384x256; got {text!r}"
-        ) from None
+    """``unicam.cli.parse_size``, at least 32 x 32 (the depth network halves it five times)."""
+    width, height = unicam_cli.parse_size(text)
     if width < 32 or height < 32:
         raise argparse.ArgumentTypeError(f"size must be at least 32x32, got {text!r}")
     return width, height

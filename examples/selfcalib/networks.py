@@ -6,7 +6,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from unicam.convert import so3_exp
+from unicam.geometry import so3_exp
 
 MIN_DEPTH, MAX_DEPTH = 0.1, 100.0
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
 
 import torch
 
@@ -38,19 +36,6 @@ class Cylindrical(CameraModel):
 
     name = "cylindrical"
     param_names = ("fx", "fy", "cx", "cy")
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, size=size, dtype=dtype, device=device)
 
     @classmethod
     def _project(cls, extra, x, y, z):

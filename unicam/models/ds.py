@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
-
 import torch
 
-from ..base import Bound, CameraModel, nonzero_sqrt, sum_of_squares, tiny
+from ..base import Bound, CameraModel, FileForm, SpecialCase, nonzero_sqrt, sum_of_squares, tiny
 from .ucm import unified_mz, unified_project
 
 
@@ -43,21 +40,15 @@ class DS(CameraModel):
     param_names = ("fx", "fy", "cx", "cy", "xi", "alpha")
     far_rays_converge = True
     bounds = {"xi": Bound(-1.0, 1.0), "alpha": Bound(0.0, 1.0)}
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        xi: Any,
-        alpha: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, xi, alpha, size=size, dtype=dtype, device=device)
+    files = (
+        FileForm("basalt", ("ds",)),
+        FileForm("kalibr", ("ds", "none"), ("xi", "alpha", "fx", "fy", "cx", "cy")),
+    )
+    # DS(xi = 0) is UCM; DS(alpha = 0) alone is Mei's model, not the pinhole
+    special_cases = (
+        SpecialCase("ucm", {"xi": 0.0}),
+        SpecialCase("pinhole", {"xi": 0.0, "alpha": 0.0}),
+    )
 
     @classmethod
     def _project(cls, extra, x, y, z):

@@ -43,19 +43,6 @@ class Equirectangular(CameraModel):
     name = "equirectangular"
     param_names = ("fx", "fy", "cx", "cy")
 
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, size=size, dtype=dtype, device=device)
-
     @classmethod
     def full(cls, size: Sequence[int], **kwargs: Any) -> Equirectangular:
         """The projection whose ``(width, height)`` image covers the whole sphere exactly:

@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any
 
 import torch
 
-from ..base import Bound, CameraModel, nonzero_sqrt, sum_of_squares, tiny
+from ..base import Bound, CameraModel, FileForm, SpecialCase, nonzero_sqrt, sum_of_squares, tiny
 from .ucm import unified_mz, unified_project
 
 
@@ -42,21 +40,15 @@ class EUCM(CameraModel):
     param_names = ("fx", "fy", "cx", "cy", "alpha", "beta")
     far_rays_converge = True
     bounds = {"alpha": Bound(0.0, 1.0), "beta": Bound(0.0, math.inf, low_open=True)}
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        alpha: Any,
-        beta: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, alpha, beta, size=size, dtype=dtype, device=device)
+    files = (
+        FileForm("basalt", ("eucm",)),
+        FileForm("kalibr", ("eucm", "none"), ("alpha", "beta", "fx", "fy", "cx", "cy")),
+    )
+    special_cases = (
+        SpecialCase("ucm", {"beta": 1.0}),
+        # with alpha = 0 the norm d drops out: the pinhole, whatever beta
+        SpecialCase("pinhole", {"alpha": 0.0, "beta": 1.0}, free=("beta",)),
+    )
 
     @classmethod
     def _project(cls, extra, x, y, z):

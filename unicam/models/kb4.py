@@ -17,7 +17,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, _plain, broadcast_shape, epsilon, nonzero_sqrt, tiny
+from ..base import CameraModel, FileForm, _plain, broadcast_shape, epsilon, nonzero_sqrt, tiny
 
 # ------------------------------------------------------------------------------------------------
 # polynomial helpers: batched, fixed work (no data-dependent Python control flow)
@@ -353,24 +353,16 @@ class KB4(CameraModel):
 
     name = "kb4"
     param_names = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
+    files = (
+        FileForm("basalt", ("kb4",)),
+        FileForm(
+            "kalibr", ("pinhole", "equidistant"), ("fx", "fy", "cx", "cy"), ("k1", "k2", "k3", "k4")
+        ),
+        FileForm(
+            "euroc", ("pinhole", "equidistant"), ("fx", "fy", "cx", "cy"), ("k1", "k2", "k3", "k4")
+        ),
+    )
     _iterations = 7
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        k1: Any,
-        k2: Any,
-        k3: Any,
-        k4: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, k1, k2, k3, k4, size=size, dtype=dtype, device=device)
 
     @classmethod
     def _project(cls, extra, x, y, z):

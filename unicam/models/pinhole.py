@@ -2,12 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
-
 import torch
 
-from ..base import CameraModel, far_squared, in_front, safe_reciprocal
+from ..base import CameraModel, FileForm, far_squared, in_front, safe_reciprocal
 
 
 class Pinhole(CameraModel):
@@ -38,19 +35,10 @@ class Pinhole(CameraModel):
     name = "pinhole"
     param_names = ("fx", "fy", "cx", "cy")
     far_rays_converge = True
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, size=size, dtype=dtype, device=device)
+    files = (
+        FileForm("basalt", ("pinhole",)),
+        FileForm("kalibr", ("pinhole", "none"), ("fx", "fy", "cx", "cy")),
+    )
 
     @classmethod
     def _project(cls, extra, x, y, z):

@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
 
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, broadcast_shape, epsilon, tiny
+from ..base import CameraModel, FileForm, SpecialCase, broadcast_shape, epsilon, tiny
 from .kb4 import _count_below, detached_root, per_camera, polynomial_roots, polyval
 
 
@@ -290,25 +289,20 @@ class RadTan(CameraModel):
     param_names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
     # mirroring x (x' -> -x') maps the model onto itself with p2 -> -p2; mirroring y, p1 -> -p1
     odd_under_flip = {"x": ("p2",), "y": ("p1",)}
+    files = (
+        FileForm(
+            "kalibr", ("pinhole", "radtan"), ("fx", "fy", "cx", "cy"), ("k1", "k2", "p1", "p2")
+        ),
+        FileForm(
+            "euroc",
+            ("pinhole", "radial-tangential"),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2"),
+        ),
+    )
+    special_cases = (SpecialCase("pinhole", {"k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0}),)
     _radial_iterations = 10
     _planar_iterations = 10
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        k1: Any,
-        k2: Any,
-        p1: Any,
-        p2: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, k1, k2, p1, p2, size=size, dtype=dtype, device=device)
 
     @classmethod
     def _project(cls, extra, x, y, z):

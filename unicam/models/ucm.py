@@ -6,15 +6,14 @@ The two helpers here are the core shared by the whole unified family: EUCM chang
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Any
-
 import torch
 from torch import Tensor
 
 from ..base import (
     Bound,
     CameraModel,
+    FileForm,
+    SpecialCase,
     epsilon,
     far_squared,
     nonzero_sqrt,
@@ -66,6 +65,55 @@ def unified_mz(alpha: Tensor, r2: Tensor) -> tuple[Tensor, Tensor]:
     return (1 - alpha * alpha * r2) / (alpha * root + 1 - alpha), valid
 
 
+def from_mei(gamma_x: float, gamma_y: float, xi: float) -> tuple[float, float, float]:
+    """UCM's ``(fx, fy, alpha)`` for Mei's (Geyer's) unified model without distortion.
+
+    Mei projects ``u = gamma_x x / (z + xi |P|) + cx``; dividing its numerator and denominator
+    by ``1 + xi`` gives UCM with ``alpha = xi / (1 + xi)`` and ``f = gamma / (1 + xi)``. This
+    is OpenCV's omnidir and Kalibr's omni with zero distortion.
+
+    Raises:
+        ValueError: ``xi < 0``, which has no UCM form (alpha would be negative).
+
+    Example:
+        >>> from_mei(600.0, 600.0, 1.0)
+        (300.0, 300.0, 0.5)
+    """
+    if not xi >= 0:
+        raise ValueError(
+            f"omni xi must be >= 0 for a UCM camera (alpha = xi / (1 + xi) in [0, 1)), got {xi:g}"
+        )
+    return gamma_x / (1 + xi), gamma_y / (1 + xi), xi / (1 + xi)
+
+
+def to_mei(fx: float, fy: float, alpha: float) -> tuple[float, float, float]:
+    """Mei's ``(gamma_x, gamma_y, xi)`` for UCM's ``(fx, fy, alpha)``: the inverse of
+    ``from_mei``, ``xi = alpha / (1 - alpha)``, ``gamma = f / (1 - alpha)``.
+
+    Raises:
+        ValueError: ``alpha = 1``, whose xi is infinite.
+
+    Example:
+        >>> to_mei(300.0, 300.0, 0.5)
+        (600.0, 600.0, 1.0)
+    """
+    if alpha >= 1:
+        raise ValueError(
+            "UCM alpha = 1 has no Kalibr omni form (xi = alpha / (1 - alpha) is infinite)"
+        )
+    return fx / (1 - alpha), fy / (1 - alpha), alpha / (1 - alpha)
+
+
+def _omni_to_ucm(values: dict[str, float]) -> dict[str, float]:
+    fx, fy, alpha = from_mei(values["fx"], values["fy"], values["xi"])
+    return {"fx": fx, "fy": fy, "cx": values["cx"], "cy": values["cy"], "alpha": alpha}
+
+
+def _ucm_to_omni(values: dict[str, float]) -> dict[str, float]:
+    gamma_x, gamma_y, xi = to_mei(values["fx"], values["fy"], values["alpha"])
+    return {"xi": xi, "fx": gamma_x, "fy": gamma_y, "cx": values["cx"], "cy": values["cy"]}
+
+
 class UCM(CameraModel):
     """The Unified Camera Model, parameters ``[fx, fy, cx, cy, alpha]``.
 
@@ -96,20 +144,19 @@ class UCM(CameraModel):
     param_names = ("fx", "fy", "cx", "cy", "alpha")
     far_rays_converge = True
     bounds = {"alpha": Bound(0.0, 1.0)}
-
-    def __init__(
-        self,
-        fx: Any,
-        fy: Any,
-        cx: Any,
-        cy: Any,
-        alpha: Any,
-        *,
-        size: Sequence[int] | None = None,
-        dtype: torch.dtype | None = None,
-        device: torch.device | str | None = None,
-    ) -> None:
-        super().__init__(fx, fy, cx, cy, alpha, size=size, dtype=dtype, device=device)
+    files = (
+        FileForm("basalt", ("ucm",)),
+        # Kalibr's omni is Mei's form: xi, gamma_x, gamma_y, cx, cy
+        FileForm(
+            "kalibr",
+            ("omni", "none"),
+            ("xi", "fx", "fy", "cx", "cy"),
+            (),
+            _omni_to_ucm,
+            _ucm_to_omni,
+        ),
+    )
+    special_cases = (SpecialCase("pinhole", {"alpha": 0.0}),)
 
     @classmethod
     def _project(cls, extra, x, y, z):
