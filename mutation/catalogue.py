@@ -79,6 +79,7 @@ TESTS: dict[str, tuple[str, ...]] = {
     "unicam/io.py": ("unicam/io.py", "tests/test_io.py", "tests/test_edges.py"),
     "unicam/cli.py": ("unicam/cli.py", "tests/test_edges.py", "tests/test_cli.py"),
     "unicam/warp.py": ("unicam/warp.py", "tests/test_oracles.py", "tests/test_warp.py"),
+    "unicam/solver.py": ("unicam/solver.py", *_MODEL_TESTS),
     "unicam/geometry.py": (
         "unicam/geometry.py",
         "tests/test_geometry.py",
@@ -395,6 +396,23 @@ MUTATIONS: list[Mutation] = [
         "grads[4 + i] = (0 * g).sum_to_size(ctx.shapes[i])",
         "no gradient reaches the principal point",
         first=("tests/test_gradients.py::test_gradcheck_project",),
+    ),
+    # -- solver ----------------------------------------------------------------------------------
+    M(
+        "solver-multisection-cell",
+        "unicam/solver.py",
+        "cell = (same.sum(-1, keepdim=True) - 1).clamp(0, _SECTIONS - 1)",
+        "cell = same.sum(-1, keepdim=True).clamp(0, _SECTIONS - 1)",
+        "the multisection keeps the cell after the sign change: roots one cell off",
+        first=("tests/test_oracles.py",),
+    ),
+    M(
+        "solver-newton-sign",
+        "unicam/solver.py",
+        "return root - torch.where(converged, step, torch.zeros_like(step))",
+        "return root + torch.where(converged, step, torch.zeros_like(step))",
+        "the attached Newton step goes the wrong way (a wrong value and gradient)",
+        first=("tests/test_gradients.py",),
     ),
     # -- rectify ---------------------------------------------------------------------------------
     M(

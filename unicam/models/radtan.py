@@ -9,7 +9,14 @@ import torch
 from torch import Tensor
 
 from ..base import CameraModel, FileForm, SpecialCase, broadcast_shape, epsilon, tiny
-from .kb4 import _count_below, detached_root, per_camera, polynomial_roots, polyval
+from ..solver import (
+    count_below,
+    detached_root,
+    newton_step,
+    per_camera_op,
+    polynomial_roots,
+    polyval,
+)
 
 
 def _radius_cap(dtype: torch.dtype) -> float:
@@ -80,17 +87,7 @@ def _limits(k: Tensor) -> tuple[Tensor, Tensor]:
     return r_max, fold
 
 
-@torch.library.custom_op("unicam::radtan_limits", mutates_args=())
-def _limits_op(k: Tensor) -> tuple[Tensor, Tensor]:
-    """``_limits`` as one opaque op, remembered per camera (``per_camera``); the body runs
-    eagerly even inside a compiled graph, so compiled code reuses it too."""
-    return per_camera(_limits, k)
-
-
-@_limits_op.register_fake
-def _(k):
-    shape = k.shape[:-1]
-    return k.new_empty(shape), k.new_empty(shape, dtype=torch.bool)
+_limits_op = per_camera_op("radtan_limits", _limits, (None, torch.bool))
 
 
 def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor]:
@@ -147,7 +144,7 @@ def _solve_op(
     scale = [2.0 ** -(levels - 1 - i) for i in range(levels)]
     grid_r = r_top[..., None] * torch.tensor(scale, dtype=mx.dtype, device=mx.device)
     grid_rho = polyval([0, 1, 0, k1, 0, k2], grid_r, 1)
-    count = _count_below(grid_rho, t)
+    count = count_below(grid_rho, t)
     grid_r = torch.cat((torch.zeros_like(grid_r[..., :1]), grid_r, grid_r[..., -1:]), -1)
     grid_r = grid_r.expand(*shape, levels + 2)
     lo, hi = grid_r.gather(-1, count)[..., 0], grid_r.gather(-1, count + 1)[..., 0]
@@ -359,7 +356,7 @@ class RadTan(CameraModel):
             # Jacobian is close to singular, a rounding error in m can move it far
             & (dx.detach() ** 2 + dy.detach() ** 2 <= eps * (1 + s))
         )
-        x = x - torch.where(converged, dx, 0.0)
-        y = y - torch.where(converged, dy, 0.0)
+        x = newton_step(x, dx, 1.0, converged)
+        y = newton_step(y, dy, 1.0, converged)
         inverse_norm = torch.rsqrt(x * x + y * y + 1)
         return x * inverse_norm, y * inverse_norm, inverse_norm, converged
