@@ -80,6 +80,7 @@ TESTS: dict[str, tuple[str, ...]] = {
     "unicam/cli.py": ("unicam/cli.py", "tests/test_edges.py", "tests/test_cli.py"),
     "unicam/warp.py": ("unicam/warp.py", "tests/test_oracles.py", "tests/test_warp.py"),
     "unicam/solver.py": ("unicam/solver.py", *_MODEL_TESTS),
+    "unicam/functional.py": ("unicam/functional.py", "tests/test_learn.py"),
     "unicam/geometry.py": (
         "unicam/geometry.py",
         "tests/test_geometry.py",
@@ -413,6 +414,23 @@ MUTATIONS: list[Mutation] = [
         "return root + torch.where(converged, step, torch.zeros_like(step))",
         "the attached Newton step goes the wrong way (a wrong value and gradient)",
         first=("tests/test_gradients.py",),
+    ),
+    # -- functional ------------------------------------------------------------------------------
+    M(
+        "functional-unchecked",
+        "unicam/functional.py",
+        "return get_model(model).from_params(params, check=check)",
+        "return get_model(model).from_params(params, check=False)",
+        "the functional layer takes parameters out of bounds",
+        first=("tests/test_learn.py::test_functional_layer_is_the_camera_methods",),
+    ),
+    M(
+        "learn-held-ignored",
+        "unicam/learn.py",
+        "raw = torch.where(self._held, self._held_raw.to(raw.dtype), raw)",
+        "raw = raw",
+        "a frozen group keeps being learned",
+        first=("tests/test_learn.py::test_frozen_groups_keep_their_values_and_resume_from_them",),
     ),
     # -- rectify ---------------------------------------------------------------------------------
     M(

@@ -220,3 +220,69 @@ def test_intrinsics_alone_recover_the_camera_at_192x128(model):
 
 def test_recover_reports_mapping_errors():
     assert math.isfinite(recover("ds", (48, 32), frames=3, steps=2)[1])
+
+
+# ------------------------------------------------------------------------------------------------
+# parameter groups
+
+
+@pytest.mark.parametrize("model", [DS, EUCM])
+def test_frozen_groups_keep_their_values_and_resume_from_them(model):
+    """A calibration's staging: focal alone, then the principal point, then the shape. Held
+    parameters do not move under Adam (whose momentum would move a zero-gradient entry), the
+    others do, and a released one goes on from the value it was held at."""
+    torch.manual_seed(0)
+    learnable = LearnableCamera.from_size(model, (96, 64)).freeze("principal_point", "shape")
+    optimiser = torch.optim.Adam(learnable.parameters(), lr=0.05)
+    points = torch.randn(50, 3) + torch.tensor([0.0, 0.0, 3.0])
+    target = model.from_params(learnable.values().detach() * 1.05).project(points)[0]
+
+    def steps(count):
+        for _ in range(count):
+            optimiser.zero_grad()
+            pixels, valid = learnable().project(points)
+            ((pixels - target)[valid] ** 2).mean().backward()
+            optimiser.step()
+
+    start = learnable.values().detach().clone()
+    steps(5)
+    moved = learnable.values().detach()
+    held = [learnable.param_names.index(n) for n in learnable.frozen_names]
+    assert learnable.frozen_names == ("cx", "cy", *model.param_names[4:])
+    torch.testing.assert_close(moved[held], start[held], rtol=0, atol=0)
+    assert (moved[:2] != start[:2]).all(), "the focal length is learned"
+    learnable.unfreeze("principal_point")
+    torch.testing.assert_close(learnable.values().detach(), moved, rtol=0, atol=0)
+    steps(5)
+    again = learnable.values().detach()
+    assert (again[2:4] != moved[2:4]).all()
+    torch.testing.assert_close(again[4:], start[4:], rtol=0, atol=0)
+    learnable.unfreeze()
+    assert learnable.frozen_names == ()
+
+
+def test_freeze_names_an_unknown_group():
+    learnable = LearnableCamera.from_size(UCM, (96, 64))
+    with pytest.raises(ValueError, match="unknown parameter group 'distortion'"):
+        learnable.freeze("distortion")
+    assert learnable.freeze("alpha").frozen_names == ("alpha",)
+    assert learnable.freeze().frozen and learnable.frozen_names == UCM.param_names
+
+
+def test_functional_layer_is_the_camera_methods():
+    from unicam import functional
+
+    g = torch.Generator().manual_seed(1)
+    params = torch.tensor([[300.0, 310.0, 320.0, 240.0, -0.2, 0.6]]).repeat(3, 1)
+    points = torch.randn(3, 40, 3, generator=g)
+    pixels, valid = functional.project("ds", params, points)
+    expected = DS.from_params(params).project(points)
+    torch.testing.assert_close(pixels, expected[0], rtol=0, atol=0)
+    assert torch.equal(valid, expected[1])
+    rays, ok = functional.unproject(DS, params, pixels)
+    both = valid & ok
+    assert both.float().mean() > 0.5
+    torch.testing.assert_close(rays[both], (points / points.norm(dim=-1, keepdim=True))[both])
+    with pytest.raises(ValueError, match="DS parameter alpha must be in"):
+        functional.project("ds", torch.tensor([300.0, 300.0, 320.0, 240.0, 0.0, 1.5]), points)
+    assert functional.param_groups("pinhole")["shape"] == ()

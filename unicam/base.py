@@ -902,6 +902,23 @@ class CameraModel:
                 values.append(0.0)
         return tuple(values)
 
+    @classmethod
+    def param_groups(cls) -> dict[str, tuple[str, ...]]:
+        """The parameters by group, as calibration fixes and releases them: ``"focal"``
+        (``fx, fy``), ``"principal_point"`` (``cx, cy``) and ``"shape"`` (everything after:
+        alpha, beta, xi, distortion coefficients; empty for the pinhole).
+
+        Example:
+            >>> from unicam import RadTan
+            >>> RadTan.param_groups()["shape"]
+            ('k1', 'k2', 'p1', 'p2')
+        """
+        return {
+            "focal": cls.param_names[:2],
+            "principal_point": cls.param_names[2:4],
+            "shape": cls.param_names[4:],
+        }
+
     @staticmethod
     def _describe(bound: Bound) -> str:
         text = bound.describe()

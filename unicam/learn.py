@@ -143,6 +143,10 @@ class LearnableCamera(nn.Module):
         for flag in ("interval", "positive", "free"):
             mask = torch.tensor([k == flag for k in kinds])
             self.register_buffer(f"_{flag}", mask, persistent=False)
+        # Parameters held by freeze(groups): their raw value as it was, used in place of raw.
+        self.register_buffer("_held", torch.zeros(len(names), dtype=torch.bool), persistent=False)
+        self.register_buffer("_held_raw", torch.zeros(len(names)), persistent=False)
+        self._holding = False  # whether any is held (a Python flag: no device sync per call)
 
     # -----------------------------------------------------------------------------------------
     # construction
@@ -196,6 +200,8 @@ class LearnableCamera(nn.Module):
     def values(self) -> Tensor:
         """The bounded parameter values ``(P,)`` (float32, differentiable in ``raw``)."""
         raw = self.raw
+        if self._holding:
+            raw = torch.where(self._held, self._held_raw.to(raw.dtype), raw)
         offset, step = self.offset.to(raw.dtype), self.step.to(raw.dtype)
         z = offset + step * raw
         low, high = self.low.to(raw.dtype), self.high.to(raw.dtype)
@@ -218,15 +224,77 @@ class LearnableCamera(nn.Module):
         size = _as_size(size)
         return camera if size is None or size == self.size else camera.resize(size)
 
-    def freeze(self) -> LearnableCamera:
-        """Stop learning the intrinsics (a warm-up from a prior): ``raw`` gets no gradient."""
-        self.raw.requires_grad_(False)
+    def _indices(self, groups: Sequence[str]) -> list[int]:
+        """Parameter indices of group names (``"focal"``, ...) or parameter names."""
+        known = self.model.param_groups()
+        names = []
+        for group in groups:
+            if group in known:
+                names.extend(known[group])
+            elif group in self.param_names:
+                names.append(group)
+            else:
+                raise ValueError(
+                    f"unknown parameter group {group!r}; {self.model.__name__} has groups "
+                    f"{list(known)} and parameters {list(self.param_names)}"
+                )
+        return sorted({self.param_names.index(name) for name in names})
+
+    def freeze(self, *groups: str) -> LearnableCamera:
+        """Stop learning the intrinsics, all of them or the given groups.
+
+        Without arguments (a warm-up from a prior) ``raw`` gets no gradient. With groups
+        (``"focal"``, ``"principal_point"``, ``"shape"``; see ``CameraModel.param_groups``) or
+        parameter names, those parameters keep their current value whatever the optimiser
+        does to ``raw``, until ``unfreeze`` releases them, as a calibration fixes the principal
+        point and releases the shape parameters last.
+
+        Example:
+            >>> from unicam import DS
+            >>> learnable = LearnableCamera.from_size(DS, (384, 256)).freeze("principal_point", "shape")
+            >>> learnable.frozen_names
+            ('cx', 'cy', 'xi', 'alpha')
+            >>> optimiser = torch.optim.Adam(learnable.parameters(), lr=0.1)
+            >>> pixels, _ = learnable().project(torch.tensor([[0.3, -0.2, 1.0]]))
+            >>> pixels.sum().backward(); optimiser.step()
+            >>> camera = learnable.camera()
+            >>> camera.cx.item(), camera.alpha.item(), camera.fx.item() < 320  # only the focal moved
+            (191.5, 0.5, True)
+        """
+        if not groups:
+            self.raw.requires_grad_(False)
+            return self
+        index = self._indices(groups)
+        with torch.no_grad():
+            fresh = [i for i in index if not bool(self._held[i])]
+            self._held_raw[fresh] = self.raw.detach()[fresh].to(self._held_raw.dtype)
+            self._held[index] = True
+        self._holding = True
         return self
 
-    def unfreeze(self) -> LearnableCamera:
-        """Learn the intrinsics again."""
-        self.raw.requires_grad_(True)
+    def unfreeze(self, *groups: str) -> LearnableCamera:
+        """Learn the intrinsics again: all of them, or the given groups (or parameter names).
+
+        A released parameter goes on from the value it was held at (``raw`` is set back to it).
+        """
+        index = list(range(len(self.param_names))) if not groups else self._indices(groups)
+        with torch.no_grad():
+            held = [i for i in index if bool(self._held[i])]
+            self.raw[held] = self._held_raw[held].to(self.raw.dtype)
+            self._held[index] = False
+        self._holding = bool(self._held.any())
+        if not groups:
+            self.raw.requires_grad_(True)
         return self
+
+    @property
+    def frozen_names(self) -> tuple[str, ...]:
+        """The parameters not being learned (all when ``frozen``), in the model's order."""
+        if self.frozen:
+            return self.param_names
+        return tuple(
+            n for n, held in zip(self.param_names, self._held.tolist(), strict=True) if held
+        )
 
     @property
     def frozen(self) -> bool:
