@@ -10,7 +10,8 @@ polynomial, its solver op's body and its convergence test.
 
 Example:
     >>> import torch
-    >>> roots, found = polynomial_roots([torch.tensor(-2.0), 0.0, 1.0], torch.tensor(0.0), torch.tensor(3.0))
+    >>> coeffs = [torch.tensor(-2.0), torch.tensor(0.0), torch.tensor(1.0)]
+    >>> roots, found = polynomial_roots(coeffs, torch.tensor(0.0), torch.tensor(3.0))
     >>> roots[found]  # x^2 - 2 on [0, 3]
     tensor([1.4142])
 """
