@@ -229,7 +229,8 @@ def newton_step(root: Tensor, residual: Tensor, slope: Tensor, converged: Tensor
         >>> root.backward(); round(r.grad.item(), 6)  # d sqrt(r) / dr = 1 / (2 sqrt(r))
         0.353553
     """
-    if not isinstance(slope, Tensor):
-        slope = torch.full_like(residual, slope)
-    step = residual / torch.where(converged, slope, torch.ones_like(slope))
+    if isinstance(slope, Tensor):
+        step = residual / torch.where(converged, slope, torch.ones_like(slope))
+    else:  # a number: no pass over the data for a slope of 1
+        step = residual if slope == 1 else residual / slope
     return root - torch.where(converged, step, torch.zeros_like(step))
