@@ -634,7 +634,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     calibrate.add_argument("--out", required=True, metavar="OUT", help="folder to write into")
     calibrate.add_argument(
-        "--format", choices=_WRITABLE, default="unicam", help="format of the calibration file"
+        "--format", choices=FORMATS, default="unicam", help="format of the calibration file"
     )
     calibrate.add_argument(
         "--camera",

@@ -16,6 +16,9 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+# one SO(3) exponential and logarithm for the whole library (re-exported here for the calibrator)
+from ..geometry import so3_exp, so3_log
+
 __all__ = [
     "angle_between",
     "decompose_essential",
@@ -44,56 +47,6 @@ def skew(v: Tensor) -> Tensor:
     x, y, z = v.unbind(-1)
     zero = torch.zeros_like(x)
     return torch.stack((zero, -z, y, z, zero, -x, -y, x, zero), -1).reshape(*v.shape[:-1], 3, 3)
-
-
-def so3_exp(omega: Tensor) -> Tensor:
-    """Rotation matrices ``(*, 3, 3)`` from axis-angle vectors ``(*, 3)`` (Rodrigues).
-
-    Example:
-        >>> so3_exp(torch.tensor([0.0, 0.0, 1.5707963267948966], dtype=torch.float64)).round(decimals=6)
-        tensor([[ 0., -1.,  0.],
-                [ 1.,  0.,  0.],
-                [ 0.,  0.,  1.]], dtype=torch.float64)
-    """
-    from ..convert import so3_exp as exp
-
-    return exp(omega)
-
-
-def so3_log(R: Tensor) -> Tensor:
-    """Axis-angle vectors ``(*, 3)`` of rotation matrices ``(*, 3, 3)``; the inverse of
-    ``so3_exp`` for angles below pi (and well-defined up to pi).
-
-    Example:
-        >>> omega = torch.tensor([0.3, -0.2, 0.1], dtype=torch.float64)
-        >>> torch.allclose(so3_log(so3_exp(omega)), omega)
-        True
-    """
-    trace = R.diagonal(dim1=-2, dim2=-1).sum(-1)
-    cos = ((trace - 1) / 2).clamp(-1.0, 1.0)
-    theta = torch.acos(cos)
-    w = torch.stack(
-        (R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]), -1
-    )
-    sin = torch.sin(theta)
-    small = sin.abs() < 1e-6
-    factor = torch.where(small, 0.5 + theta**2 / 12, theta / (2 * torch.where(small, 1.0, sin)))
-    omega = w * factor[..., None]
-    # Near pi the antisymmetric part vanishes: the axis from the symmetric part instead,
-    # R + R^T = 2 cos(t) I + 2 (1 - cos(t)) a a^T, its sign from the antisymmetric part.
-    near_pi = theta > 2.5
-    if bool(near_pi.any()):
-        eye = torch.eye(3, dtype=R.dtype, device=R.device)
-        c = cos[near_pi][:, None, None]
-        Rn = R[near_pi]
-        outer = (Rn + Rn.transpose(-1, -2) - 2 * c * eye) / (2 * (1 - c))
-        column = outer.diagonal(dim1=-2, dim2=-1).argmax(-1)
-        axis = outer[torch.arange(outer.shape[0]), :, column]
-        axis = axis / axis.norm(dim=-1, keepdim=True)
-        sign = torch.sign((axis * w[near_pi]).sum(-1))
-        sign = torch.where(sign == 0, 1.0, sign)
-        omega[near_pi] = axis * (theta[near_pi] * sign)[..., None]
-    return omega
 
 
 def rotation_angle(R: Tensor) -> Tensor:
