@@ -65,5 +65,10 @@ plugins:
           options:
             show_source: false
             docstring_style: google
+            # the models' parameters are documented in their class docstrings; the base class
+            # gives each class its signature at run time, which static analysis cannot see
+            docstring_options:
+              warn_unknown_params: false
+              warn_missing_types: false
             members_order: source
             show_root_heading: true

@@ -98,8 +98,8 @@ class FileForm:
 
     Example:
         >>> from unicam import KB4
-        >>> [(form.format, form.key) for form in KB4.files]
-        [('basalt', ('kb4',)), ('kalibr', ('pinhole', 'equidistant')), ('euroc', ('pinhole', 'equidistant'))]
+        >>> tuple((form.format, form.key) for form in KB4.files)
+        (('basalt', ('kb4',)), ('kalibr', ('pinhole', 'equidistant')), ('euroc', ('pinhole', 'equidistant')))
     """
 
     format: str
