@@ -11,10 +11,7 @@ only within rounding of the domain boundary (tolerances.py, domains.py). These t
 
 from __future__ import annotations
 
-import importlib.util
-import os
 import re
-import sys
 
 import pytest
 import torch
@@ -22,13 +19,13 @@ import torch
 from domains import project_margin, unproject_margin
 from models_spec import SPECS
 from tolerances import assert_masks_agree, assert_within, eps, pixel_tolerance, rounding
+from trainer_module import load_trainer
 from unicam import Cylindrical, Equirectangular
 from unicam.learn import CameraSet, LearnableCamera
 
 pytestmark = pytest.mark.isa
 
 F32 = torch.float32
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 # every model of unicam/models/: the registry's (with their reference calibrations) and the
 # panoramic destinations
@@ -251,15 +248,6 @@ def test_bounds_are_checked_inside_the_compiled_graph(model, reference, size):
             torch.compile(use, fullgraph=True)(bad, points)
 
 
-def _trainer():
-    path = os.path.join(ROOT, "examples", "selfcalib_euroc.py")
-    spec = importlib.util.spec_from_file_location("selfcalib_euroc", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("selfcalib_euroc", module)
-    spec.loader.exec_module(module)
-    return module
-
-
 def test_the_trainers_loss_compiles():
     """The reference trainer's compute_loss on a tiny batch (2 samples of 3 frames, 64 x 48)
     with a flipped LearnableCamera batch, compiled whole with fullgraph=True on the aot_eager
@@ -270,7 +258,7 @@ def test_the_trainers_loss_compiles():
     path): tracing the two networks as well takes minutes on 2 cores and tests torch, not
     unicam."""
     pytest.importorskip("kornia")
-    trainer = _trainer()
+    trainer = load_trainer()
     from unicam import UCM
     from unicam.warp import synthesize
 

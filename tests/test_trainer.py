@@ -1,6 +1,5 @@
 """Smoke test of the reference trainer on a tiny synthetic sequence written in EuRoC layout."""
 
-import importlib.util
 import json
 import math
 import os
@@ -13,19 +12,11 @@ import torch
 pytest.importorskip("kornia")
 pytest.importorskip("PIL")
 
+from trainer_module import load_trainer  # noqa: E402
 from unicam import io  # noqa: E402
 from unicam.synthetic import reference_camera, render_sequence, write_euroc  # noqa: E402
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def _trainer():
-    path = os.path.join(ROOT, "examples", "selfcalib_euroc.py")
-    spec = importlib.util.spec_from_file_location("selfcalib_euroc", path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("selfcalib_euroc", module)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(autouse=True)
@@ -57,7 +48,7 @@ def _run(trainer, sequence, out, epochs, *extra):
 
 
 def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
-    trainer = _trainer()
+    trainer = load_trainer()
     straight = _run(trainer, sequence, tmp_path / "a", 3, "--lr-step", "2")
     assert straight["status"] == "finished" and straight["steps"] == 24
     entry = straight["sequences"]["MH_synthetic"]
@@ -101,7 +92,7 @@ def test_loss_falls_nothing_nan_and_resume_is_exact(sequence, tmp_path):
 
 
 def test_non_finite_loss_stops_and_keeps_the_checkpoint(sequence, tmp_path, monkeypatch):
-    trainer = _trainer()
+    trainer = load_trainer()
     calls = {"n": 0}
     real = trainer.compute_loss
 
@@ -122,7 +113,7 @@ def test_non_finite_loss_stops_and_keeps_the_checkpoint(sequence, tmp_path, monk
 
 
 def test_flipped_batches_flip_the_intrinsics():
-    trainer = _trainer()
+    trainer = load_trainer()
     from unicam import UCM
     from unicam.learn import CameraSet, LearnableCamera
 
@@ -138,7 +129,7 @@ def test_flipped_batches_flip_the_intrinsics():
 def test_size_guess_has_square_pixels_in_the_original_frames(old_guess):
     """752 x 480 frames trained at 128 x 96: fx = fy = (752 + 480) / 2 at 752 x 480, resized,
     so fy / fx is the resize's change of aspect; --square-at-training-size guesses at 128 x 96."""
-    trainer = _trainer()
+    trainer = load_trainer()
     extra = ["--square-at-training-size"] if old_guess else []
     args = trainer.arguments(["--model", "ds", "--size", "128x96", *extra])
     frames = torch.zeros(2, 3, 96, 128)
@@ -155,7 +146,7 @@ def test_oracle_depth_and_pose_recover_the_camera(tmp_path):
     """With the true depth and poses in place of the networks, the trainer's loss, warp, flips
     and camera batching take the size-based guess (12 px off) to the true DS camera. Poses left
     unmirrored on flipped samples end 4-5 px off; the networks' own runs 3-7 px (tutorial)."""
-    trainer = _trainer()
+    trainer = load_trainer()
     argv = [
         "--preset", "cpu", "--model", "ds", "--oracle", "depth", "--oracle", "pose",
         "--size", "96x64", "--frames", "30", "--epochs", "1", "--steps-per-epoch", "150",
@@ -166,7 +157,7 @@ def test_oracle_depth_and_pose_recover_the_camera(tmp_path):
 
 
 def test_oracle_needs_the_synthetic_ground_truth(sequence, tmp_path):
-    trainer = _trainer()
+    trainer = load_trainer()
     with pytest.raises(SystemExit, match="--oracle needs the ground truth"):
         _run(trainer, sequence, tmp_path, 1, "--oracle", "pose")
 
@@ -224,7 +215,7 @@ def _assert_same_history(a: list[dict], b: list[dict]) -> None:
 def test_two_processes_train_as_one_and_resume_on_one(sequence, second_sequence, tmp_path):
     """torchrun with 2 processes (batch 2 each) against 1 process with the same global batch of
     4, on two sequences with a camera each; then the 2-process checkpoint resumed on 1."""
-    trainer = _trainer()
+    trainer = load_trainer()
     one, two = tmp_path / "one", tmp_path / "two"
     trainer.train(_two_sequences(sequence, second_sequence, one, 2))
     _torchrun(2, _two_sequences(sequence, second_sequence, two, 1), tmp_path)
@@ -259,7 +250,7 @@ def test_two_processes_train_as_one_and_resume_on_one(sequence, second_sequence,
 def test_global_batches_do_not_depend_on_the_number_of_processes():
     """Each process's share of a step is its slice of the global batch (samples, flips and
     jitter alike): the shares are disjoint and together are what one process draws."""
-    trainer = _trainer()
+    trainer = load_trainer()
     samples = [(0, t) for t in range(1, 9)] + [(1, t) for t in range(1, 5)]  # 8 and 4 targets
     for weighting in ("frames", "even"):
         one = trainer.data.GlobalBatches(samples, 4, seed=3, weighting=weighting)
@@ -288,7 +279,7 @@ def test_global_batches_do_not_depend_on_the_number_of_processes():
 
 
 def test_reference_once_or_once_per_sequence(sequence, second_sequence, tmp_path):
-    trainer = _trainer()
+    trainer = load_trainer()
     calibration = os.path.join(sequence, "mav0", "cam0", "calibration.json")
     args = trainer.arguments(
         ["--data", sequence, "--data", second_sequence, "--size", "64x48"]
@@ -299,7 +290,7 @@ def test_reference_once_or_once_per_sequence(sequence, second_sequence, tmp_path
 
 
 def test_bf16_runs_the_networks_in_bfloat16_and_the_geometry_in_float32(monkeypatch):
-    trainer = _trainer()
+    trainer = load_trainer()
     from unicam import UCM
 
     torch.manual_seed(0)
@@ -326,7 +317,7 @@ def test_bf16_runs_the_networks_in_bfloat16_and_the_geometry_in_float32(monkeypa
 
 
 def test_disparity_spans_the_depth_range():
-    trainer = _trainer()
+    trainer = load_trainer()
     depth = trainer.disparity_to_depth(torch.tensor([0.0, 0.5, 1.0]))
     assert depth[0] == pytest.approx(trainer.networks.MAX_DEPTH) and depth[2] == pytest.approx(
         trainer.networks.MIN_DEPTH
@@ -339,7 +330,7 @@ def test_mirrored_samples_train_with_the_mirrored_camera(sequence, tmp_path, mon
     camera the loss sees must be the camera of the images it sees: in a batch (one learned
     camera) a sample whose frames are mirrored holds that camera's flip (cx' = W - 1 - cx), the
     others the camera itself. The prior's cx is off centre, so the two differ."""
-    trainer = _trainer()
+    trainer = load_trainer()
     seen = []
     real = trainer.compute_loss
 
@@ -377,7 +368,7 @@ def test_oracle_poses_of_mirrored_samples_warp_the_mirrored_frames():
     from unicam.synthetic import reference_camera as truth_of
     from unicam.warp import synthesize
 
-    trainer = _trainer()
+    trainer = load_trainer()
     truth = truth_of("ds", (96, 64))
     sequence = trainer.synthetic_sequence(truth, (96, 64), 5, 0, 0.06, 0.05)
     camera = truth.to(torch.float32).flip()

@@ -12,19 +12,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from .frames import opencv
 from .pipeline import Calibration
 
 __all__ = ["draw", "save"]
-
-
-def _cv2():
-    try:
-        import cv2
-    except ImportError:
-        raise ImportError(
-            "drawing needs OpenCV, which is not installed: pip install unicam[calib]"
-        ) from None
-    return cv2
 
 
 def draw(calibration: Calibration, scale: float | None = None) -> np.ndarray:
@@ -39,7 +30,7 @@ def draw(calibration: Calibration, scale: float | None = None) -> np.ndarray:
         ``unicam.calib.calibrate``'s example draws its result (a calibration takes seconds):
         ``figure.draw(result)`` is ``(H', 2 W' + 6, 3)``.
     """
-    cv2 = _cv2()
+    cv2 = opencv("drawing")
     tracks = calibration.tracks
     width, height = tracks.size
     scale = scale or max(1.0, 800 / width)
@@ -115,6 +106,6 @@ def save(calibration: Calibration, path: str, scale: float | None = None) -> Non
         ``unicam calibrate`` writes ``OUT/tracks.png`` with it (the tutorial shows one);
         ``tests/test_calibrate.py`` reads it back. Raises ``OSError`` when it cannot write.
     """
-    cv2 = _cv2()
+    cv2 = opencv("drawing")
     if not cv2.imwrite(str(path), draw(calibration, scale)):
         raise OSError(f"cannot write {path}")

@@ -22,12 +22,19 @@ __all__ = ["FrameSource", "IMAGE_EXTENSIONS", "open_frames"]
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".pgm", ".ppm", ".webp")
 
 
-def _cv2():
+def opencv(purpose: str = "reading frames"):
+    """OpenCV's ``cv2``, imported on first use (``import unicam.calib`` stays light), or an
+    ImportError saying that ``purpose`` needs it and which extra installs it.
+
+    Example:
+        >>> opencv("tracking").__name__
+        'cv2'
+    """
     try:
         import cv2
     except ImportError:
         raise ImportError(
-            "reading frames needs OpenCV, which is not installed: pip install unicam[calib]"
+            f"{purpose} needs OpenCV, which is not installed: pip install unicam[calib]"
         ) from None
     return cv2
 
@@ -69,7 +76,7 @@ class FrameSource:
     limit: int | None = None
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        cv2 = _cv2()
+        cv2 = opencv()
         taken = 0
         if self.kind == "video":
             capture = cv2.VideoCapture(self.path)
@@ -190,7 +197,7 @@ def open_frames(
             )
         files = [os.path.join(path, n) for n in names]
         return FrameSource(path, "images", files, step=step, limit=limit)
-    cv2 = _cv2()
+    cv2 = opencv()
     capture = cv2.VideoCapture(path)
     try:
         if not capture.isOpened():

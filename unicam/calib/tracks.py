@@ -24,6 +24,8 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from .frames import opencv
+
 __all__ = ["TrackerOptions", "Tracks", "track"]
 
 
@@ -173,19 +175,9 @@ class Tracks:
         return Tracks(**fields)
 
 
-def _cv2():
-    try:
-        import cv2
-    except ImportError:
-        raise ImportError(
-            "tracking needs OpenCV, which is not installed: pip install unicam[calib]"
-        ) from None
-    return cv2
-
-
 def _grey(frame: np.ndarray) -> np.ndarray:
     """A frame as a 2-D uint8 array (colour is converted, other depths rescaled)."""
-    cv2 = _cv2()
+    cv2 = opencv("tracking")
     image = np.asarray(frame)
     if image.ndim == 3 and image.shape[2] in (3, 4):
         image = cv2.cvtColor(
@@ -306,7 +298,7 @@ def _weighted_correlation(a: torch.Tensor, b: torch.Tensor, w: torch.Tensor) -> 
 def _valid_region(frames: list[np.ndarray], margin: int) -> np.ndarray:
     """Where the image has content: pixels that are not black in every one of the first
     frames (a fisheye's corners outside its image circle are), shrunk by ``margin``."""
-    cv2 = _cv2()
+    cv2 = opencv("tracking")
     brightest = np.maximum.reduce(frames)
     mask = (brightest > 2).astype(np.uint8)
     kernel = np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)
@@ -334,7 +326,7 @@ def track(frames: Iterable[np.ndarray], options: TrackerOptions | None = None) -
         >>> int(tracks.keyframes[0]), tracks.pixel.shape[1], bool(tracks.count > 20)
         (0, 2, True)
     """
-    cv2 = _cv2()
+    cv2 = opencv("tracking")
     iterator = iter(frames)
     first = next(iterator, None)
     if first is None:
