@@ -1,4 +1,4 @@
-"""The CPU eager path's shortcuts (unicam/base.py) give what plain torch ops give: chunked
+"""The CPU eager path's shortcuts (unicam/fastpath.py) give what plain torch ops give: chunked
 evaluation of large inputs the same masks and values to the last bit of a transcendental
 function, the column-by-column outputs the same values and gradients as torch.stack. The
 chunk size is lowered so that small inputs take the path.
@@ -11,7 +11,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-import unicam.base as base
+import unicam.fastpath as fastpath
 from domains import broadcast_margin
 from models_spec import F64, SPEC_IDS, SPECS
 from tolerances import assert_masks_agree, assert_within, rounding
@@ -52,8 +52,8 @@ def test_chunked_evaluation_gives_the_same_results(spec, batch, shape, monkeypat
     points, pixels = points_and_pixels(shape)
     with torch.no_grad():
         whole = camera.project(points), camera.unproject(pixels)
-        monkeypatch.setattr(base, "CHUNK", 64)
-        assert base._chunk_plan(points, camera.params.reshape(*batch, *[1] * len(shape), -1))
+        monkeypatch.setattr(fastpath, "CHUNK", 64)
+        assert fastpath._chunk_plan(points, camera.params.reshape(*batch, *[1] * len(shape), -1))
         pieces = camera.project(points), camera.unproject(pixels)
     inputs = ((points, "project"), (pixels, "unproject"))
     for (values, valid), (got, got_valid), (data, kind) in zip(whole, pieces, inputs, strict=True):
@@ -70,11 +70,11 @@ def test_no_chunks_for_small_inputs_or_gradients(monkeypatch):
     spec = SPECS[1]
     camera = spec.model(*spec.euroc, dtype=F64)
     points, _ = points_and_pixels((1000,))
-    assert base._chunk_plan(points, camera.params[None]) is None
-    monkeypatch.setattr(base, "CHUNK", 64)
-    assert base._chunk_plan(points, camera.params[None]) is not None
+    assert fastpath._chunk_plan(points, camera.params[None]) is None
+    monkeypatch.setattr(fastpath, "CHUNK", 64)
+    assert fastpath._chunk_plan(points, camera.params[None]) is not None
     calls = []
-    monkeypatch.setattr(base, "_pieces", lambda *args: calls.append(args))
+    monkeypatch.setattr(fastpath, "_pieces", lambda *args: calls.append(args))
     camera.project(points.requires_grad_(True))
     assert not calls, "with gradients the input is evaluated whole"
 
@@ -86,7 +86,7 @@ def test_pixels_and_interleave_match_torch_stack(dtype):
     f = [torch.rand(4, 1, dtype=F64, generator=g).requires_grad_(True) for _ in range(2)]
     c = [torch.rand(1, dtype=F64, generator=g).requires_grad_(True) for _ in range(2)]
     grad = torch.randn(4, 5, 2, dtype=F64, generator=g).to(dtype)
-    ours = base.pixels_from(mx, my, f, c, dtype)
+    ours = fastpath.pixels_from(mx, my, f, c, dtype)
     plain = torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), -1).to(dtype)
     # Bit for bit: both sides are ATen's own elementwise mul and add (exactly rounded on any
     # instruction set, never contracted across two ops) in this process; only where they are
@@ -100,7 +100,7 @@ def test_pixels_and_interleave_match_torch_stack(dtype):
     ):
         torch.testing.assert_close(a, b)
     columns = (mx, my, mx * my)
-    ours = base.interleave(columns, dtype)
+    ours = fastpath.interleave(columns, dtype)
     plain = torch.stack(columns, -1).to(dtype)
     assert torch.equal(ours, plain)
     grad = torch.randn(4, 5, 3, dtype=F64, generator=g).to(dtype)
@@ -126,6 +126,39 @@ def test_forward_mode_and_torch_func_take_the_plain_path():
 
 def test_broadcast_shape_matches_torch():
     for shapes in [((4, 1, 3), (5, 1), ()), ((2, 3), (3,)), ((1,), (7, 1, 1))]:
-        assert base.broadcast_shape(*shapes) == torch.broadcast_shapes(*shapes)
+        assert fastpath.broadcast_shape(*shapes) == torch.broadcast_shapes(*shapes)
     with pytest.raises(RuntimeError):
-        base.broadcast_shape((2, 3), (4, 3))
+        fastpath.broadcast_shape((2, 3), (4, 3))
+
+
+@pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
+def test_switched_off_the_drivers_run_plain_torch_ops(spec, monkeypatch):
+    # The public switch must reach every shortcut: no chunks, no column copies, no
+    # hand-written autograd Function; and the results are the fast path's.
+    camera = spec.model(*spec.euroc, dtype=F64)
+    points, pixels = points_and_pixels((3000,))
+    monkeypatch.setattr(fastpath, "CHUNK", 64)
+    fast = camera.project(points), camera.unproject(pixels)
+    calls = []
+    for name in ("_pieces", "_interleave_into", "_affine_into"):
+        monkeypatch.setattr(fastpath, name, lambda *args, name=name: calls.append(name))
+    with fastpath.disabled():
+        assert not fastpath.enabled()
+        plain = camera.project(points), camera.unproject(pixels)
+    assert fastpath.enabled()
+    assert not calls, f"switched off, the drivers still took {sorted(set(calls))}"
+    for (values, valid), (got, got_valid), (data, kind) in zip(
+        fast, plain, ((points, "project"), (pixels, "unproject")), strict=True
+    ):
+        margin = broadcast_margin(kind, spec.name, camera.params, data)
+        assert_masks_agree(got_valid, valid, margin, 64, F64, f"{spec.name} {kind} mask")
+        # switched off, invalid points are rescaled as compiled code rescales them: their
+        # values (meaningless) differ, so only the valid ones are compared
+        both = (valid & got_valid)[..., None].expand_as(got)
+        assert_within(got[both], values[both], rounding(values[both], 1, k=64, dtype=F64))
+
+
+def test_the_switch_takes_only_a_bool():
+    with pytest.raises(TypeError, match="on must be a bool"):
+        fastpath.set_enabled(0)
+    assert fastpath.enabled()

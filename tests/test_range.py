@@ -17,7 +17,7 @@ from domains import broadcast_margin
 from models_spec import SPECS, linear_params
 from tolerances import assert_masks_agree, assert_within, pixel_tolerance
 from unicam import Cylindrical, Equirectangular
-from unicam.base import far_radius
+from unicam.numerics import far_radius
 
 MODELS = [(spec.model, spec.euroc) for spec in SPECS] + [
     (Equirectangular, tuple(Equirectangular.full((512, 256)).params.tolist())),

@@ -141,5 +141,7 @@ def test_reference_cameras():
         camera = reference_camera(model, (384, 256))
         assert camera.name == model and camera.size == (384, 256)
     assert math.isclose(reference_camera("ucm", (384, 256)).fx.item(), 235.4, rel_tol=1e-12)
-    with pytest.raises(ValueError, match="no reference camera"):
+    with pytest.raises(ValueError, match="unknown camera model 'fisheye624'"):
         reference_camera("fisheye624")
+    with pytest.raises(ValueError, match="no reference camera for 'kb4'"):
+        reference_camera("kb4")

@@ -11,7 +11,20 @@ Example:
 """
 
 # The submodules, so that `import unicam` is enough for unicam.io.load, unicam.rectify, ...
-from . import convert, functional, geometry, io, learn, rectify, solver, synthetic, warp
+from . import (
+    convert,
+    fastpath,
+    functional,
+    geometry,
+    imageplane,
+    io,
+    learn,
+    numerics,
+    rectify,
+    solver,
+    synthetic,
+    warp,
+)
 from .base import Bound, CameraModel, FileForm, SpecialCase
 from .models import (
     DS,
@@ -44,10 +57,13 @@ __all__ = [
     "SpecialCase",
     "get_model",
     "convert",
+    "fastpath",
     "functional",
     "geometry",
+    "imageplane",
     "io",
     "learn",
+    "numerics",
     "rectify",
     "solver",
     "synthetic",

@@ -1,9 +1,11 @@
-"""The shared machinery of every camera model: parameter storage, batching, checks, drivers.
+"""The camera model class: parameter storage, batching, checks and the drivers.
 
 A model file (``unicam/models/*.py``) declares its parameter names and bounds and implements two
 functions on *normalised* coordinates, ``_project`` and ``_unproject``. Everything else, the
-linear part ``u = fx * mx + cx``, broadcasting, dtype handling, input checks, depth helpers and
-the image-plane transforms (resize, crop, flip), lives here once.
+linear part ``u = fx * mx + cx``, broadcasting, dtype handling, input checks and the depth
+helpers, lives here once; the numerics the models share are in ``unicam.numerics``, the CPU
+eager fast paths in ``unicam.fastpath``, and the image-plane transforms' arithmetic in
+``unicam.imageplane``.
 """
 
 from __future__ import annotations
@@ -18,9 +20,22 @@ import torch
 from torch import Tensor
 from torch.autograd import forward_ad
 
-__all__ = ["Bound", "CameraModel", "FileForm", "SpecialCase"]
+from . import fastpath, imageplane
+from .fastpath import broadcast_shape, evaluate, interleave, pixels_from
+from .imageplane import as_size
+from .numerics import (
+    HALF_DTYPES,
+    _widen,
+    epsilon,
+    nonzero_sqrt,
+    power_of_two_scale,
+    pull_in,
+    safe_divide,
+    scale_planes,
+    scale_points,
+)
 
-_HALF_DTYPES = (torch.float16, torch.bfloat16)
+__all__ = ["Bound", "CameraModel", "FileForm", "SpecialCase"]
 
 
 @dataclass(frozen=True)
@@ -133,482 +148,6 @@ class SpecialCase:
     free: tuple[str, ...] = ()
 
 
-def nonzero_sqrt(squared: Tensor, eps: float) -> tuple[Tensor, Tensor]:
-    """``sqrt(squared)`` with a finite gradient everywhere, and where it is (numerically) zero.
-
-    Returns ``(root, nonzero)``. Where ``squared <= eps`` the root is computed on 1 instead,
-    so neither the value nor the gradient is inf or NaN there; callers mask those entries.
-    The ``torch.where`` sits on the *input* of the square root, which is what keeps the
-    backward pass finite (a ``where`` on the output alone still propagates NaN).
-    """
-    nonzero = squared > eps
-    # in place on the fresh output of where (sqrt's backward needs only its result)
-    return torch.where(nonzero, squared, 1.0).sqrt_(), nonzero
-
-
-def sum_of_squares(*terms: Tensor) -> Tensor:
-    """``t0 * t0 + t1 * t1 + ...``, summed in place into the first product: one buffer less
-    per term (the products' backward keeps their inputs, not their results). Plain products
-    and sums, not addcmul: rounded as torch.compile's kernels round them."""
-    total = terms[0] * terms[0]
-    for term in terms[1:]:
-        square = term * term
-        total = total.add_(square) if total.shape == square.shape else total + square
-    return total
-
-
-def in_front(x: Tensor, y: Tensor, z: Tensor) -> Tensor:
-    """The pinhole's domain ``z > eps |P|`` with ``|P|^2 > tiny``: bounded ``1 / z``.
-
-    A mask needs no autograd graph: it is computed on detached values, in place.
-    """
-    x, y, z = x.detach(), y.detach(), z.detach()
-    squared = x * x
-    if squared.shape == y.shape == z.shape:
-        # detached, so one scratch buffer can take every product (a fresh buffer costs more
-        # than the arithmetic: the allocator hands back untouched pages)
-        scratch = torch.mul(y, y)
-        squared += scratch
-        squared += torch.mul(z, z, out=scratch)
-    else:
-        squared = squared + y * y + z * z
-    nonzero = squared > tiny(x.dtype)
-    return (z > squared.sqrt_().mul_(epsilon(x.dtype))) & nonzero
-
-
-def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
-    """``numerator / denominator`` where ``ok``, ``numerator`` elsewhere, NaN-free both ways."""
-    return numerator / torch.where(ok, denominator, 1.0)
-
-
-def inside_image(u: Tensor, v: Tensor, size: tuple[int, int], margin: float = 0.0) -> Tensor:
-    """``CameraModel.in_image`` on separate ``u`` and ``v`` planes: whether each pixel lies in
-    ``[-0.5 + margin, W - 0.5 - margin] x [-0.5 + margin, H - 0.5 - margin]``."""
-    width, height = size
-    low = -0.5 + margin
-    return (u >= low) & (u <= width - 0.5 - margin) & (v >= low) & (v <= height - 0.5 - margin)
-
-
-def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
-    """``1 / denominator`` where ``ok``, 1 elsewhere, NaN-free both ways (one division for
-    several numerators)."""
-    # in place on the fresh output of where (the reciprocal's backward needs only its result)
-    return torch.where(ok, denominator, 1.0).reciprocal_()
-
-
-# ------------------------------------------------------------------------------------------------
-# The CPU eager path. Eager torch makes one pass over memory per operation and a fresh buffer
-# for every result. At a million points the buffers outgrow the caches and the allocator hands
-# back untouched pages, which costs more than the arithmetic; and torch.stack along the last
-# dim, which interleaves the result, costs as much as several elementwise ops. So large inputs
-# are evaluated in chunks whose temporaries stay in a core's cache, and results are written
-# column by column into their final tensor. Every value goes through the same operations as
-# with plain torch ops, so results agree bit for bit, but for the last bit of transcendental
-# functions (atan2, sin, ...): ATen evaluates those with a vectorised kernel and the tail of
-# an array with the scalar one, and a chunk moves where the tail falls.
-
-#: Results per chunk and pair of threads (ATen gives a thread at least 32768 elements).
-CHUNK = 1 << 16
-#: Points in the last two dims from which projection copies the coordinates out (see there).
-_COLUMNS_FROM = 3 * 4096
-
-
-def _plain() -> bool:
-    """Whether to stay with plain torch ops: under torch.compile (which fuses them itself), in
-    forward-mode AD and under torch.func transforms (which hand-written autograd Functions and
-    ``out=`` writes would not carry)."""
-    if torch.compiler.is_compiling() or forward_ad._current_level >= 0:
-        return True
-    return torch._C._functorch.peek_interpreter_stack() is not None
-
-
-def broadcast_shape(*shapes: Sequence[int]) -> torch.Size:
-    """``torch.broadcast_shapes`` in plain Python: that one goes through torch's symbolic-shape
-    machinery and costs tens of microseconds a call, more than a small projection.
-
-    Example:
-        >>> broadcast_shape((4, 1, 3), (5, 1), ())
-        torch.Size([4, 5, 3])
-    """
-    ndim = max(map(len, shapes))
-    out = [1] * ndim
-    for shape in shapes:
-        for i, size in enumerate(shape, ndim - len(shape)):
-            if size != 1:
-                if out[i] != 1 and out[i] != size:
-                    raise RuntimeError(f"shapes {[tuple(s) for s in shapes]} do not broadcast")
-                out[i] = size
-    return torch.Size(out)
-
-
-def _needs_grad(*tensors: Tensor) -> bool:
-    return torch.is_grad_enabled() and any(t.requires_grad for t in tensors)
-
-
-def _affine_into(out: Tensor, mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor]):
-    # A product and a sum, rounded as f * m + c is everywhere else (torch.compile's kernels
-    # included); addcmul would fuse them (one rounding) and differ in the last bit.
-    torch.add(mx * f[0], c[0], out=out[..., 0])
-    torch.add(my * f[1], c[1], out=out[..., 1])
-    return out
-
-
-class _Pixels(torch.autograd.Function):
-    """``(fx mx + cx, fy my + cy)`` written straight into one ``(..., 2)`` tensor of ``dtype``;
-    the gradients are the affine map's, reduced to each input's shape."""
-
-    @staticmethod
-    def forward(ctx, mx, my, fx, fy, cx, cy, dtype):
-        shape = broadcast_shape(mx.shape, my.shape, fx.shape, fy.shape, cx.shape, cy.shape)
-        out = _affine_into(mx.new_empty((*shape, 2), dtype=dtype), mx, my, (fx, fy), (cx, cy))
-        ctx.save_for_backward(mx, my, fx, fy)
-        ctx.shapes = (cx.shape, cy.shape)
-        return out
-
-    @staticmethod
-    def backward(ctx, grad):
-        mx, my, fx, fy = ctx.saved_tensors
-        gu, gv = grad.to(mx.dtype).unbind(-1)
-        need = ctx.needs_input_grad
-        grads = [None] * 7
-        for i, (g, m, f) in enumerate(((gu, mx, fx), (gv, my, fy))):
-            if need[i]:
-                grads[i] = (g * f).sum_to_size(m.shape)
-            if need[2 + i]:
-                grads[2 + i] = (g * m).sum_to_size(f.shape)
-            if need[4 + i]:
-                grads[4 + i] = g.sum_to_size(ctx.shapes[i])
-        return tuple(grads)
-
-
-def pixels_from(
-    mx: Tensor, my: Tensor, f: Sequence[Tensor], c: Sequence[Tensor], dtype, out=None
-) -> Tensor:
-    """``torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), -1).to(dtype)``, without the stack
-    (and into ``out`` where given and no gradient is wanted).
-
-    Example:
-        >>> one = torch.tensor(1.0)
-        >>> pixels_from(torch.tensor([0.5]), torch.tensor([2.0]), (one, one), (one, one), torch.float32)
-        tensor([[1.5000, 3.0000]])
-    """
-    if dtype in _HALF_DTYPES:
-        # saturated, not rounded to inf: a pixel far off the image is still a finite number
-        big = torch.finfo(dtype).max
-        pixels = torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), dim=-1)
-        return pixels.clamp(-big, big).to(dtype)
-    if _plain():
-        return torch.stack((f[0] * mx + c[0], f[1] * my + c[1]), dim=-1).to(dtype)
-    if _needs_grad(mx, my, *f, *c):
-        return _Pixels.apply(mx, my, *f, *c, dtype)
-    if out is None:
-        shape = broadcast_shape(mx.shape, my.shape, *(t.shape for t in (*f, *c)))
-        out = mx.new_empty((*shape, 2), dtype=dtype)
-    return _affine_into(out, mx, my, f, c)
-
-
-class _Interleave(torch.autograd.Function):
-    """``torch.stack(columns, -1).to(dtype)`` for columns of one shape, column by column."""
-
-    @staticmethod
-    def forward(ctx, dtype, *columns):
-        ctx.dtypes = [c.dtype for c in columns]
-        return _interleave_into(columns, dtype)
-
-    @staticmethod
-    def backward(ctx, grad):
-        return (None, *(g.to(d) for g, d in zip(grad.unbind(-1), ctx.dtypes, strict=True)))
-
-
-def _interleave_into(columns: Sequence[Tensor], dtype: torch.dtype, out=None) -> Tensor:
-    if out is None:
-        out = columns[0].new_empty((*columns[0].shape, len(columns)), dtype=dtype)
-    for i, column in enumerate(columns):
-        out[..., i] = column
-    return out
-
-
-def interleave(columns: Sequence[Tensor], dtype: torch.dtype, out=None) -> Tensor:
-    """``torch.stack(columns, -1).to(dtype)``, each column copied into its strided slot (of
-    ``out`` where given and no gradient is wanted).
-
-    Example:
-        >>> interleave([torch.tensor([1.0, 2.0]), torch.tensor([3.0, 4.0])], torch.float64)
-        tensor([[1., 3.],
-                [2., 4.]], dtype=torch.float64)
-    """
-    if _plain() or len({c.shape for c in columns}) > 1:
-        return torch.stack(torch.broadcast_tensors(*columns), dim=-1).to(dtype)
-    if _needs_grad(*columns):
-        return _Interleave.apply(dtype, *columns)
-    return _interleave_into(columns, dtype, out)
-
-
-def _chunk_plan(inputs: Tensor, params: Tensor) -> tuple[int, int] | None:
-    """``(dim, step)``: split ``inputs`` (``(..., W)``) along ``dim`` into pieces of ``step``,
-    or None for one piece. The dim is the outermost one along which the parameters are shared
-    (size 1) whose pieces hold about ``CHUNK`` results; small or GPU inputs stay whole."""
-    target = CHUNK * max(1, torch.get_num_threads() // 2)
-    # the product of the two sizes bounds the result's: most calls stop here, cheaply
-    if inputs.numel() // inputs.shape[-1] * (params.numel() // params.shape[-1]) < 2 * target:
-        return None
-    if inputs.device.type != "cpu":
-        return None
-    shape = broadcast_shape(inputs.shape[:-1], params.shape[:-1])
-    total = math.prod(shape)
-    if total < 2 * target:
-        return None
-    offset_in, offset_params = len(shape) - (inputs.ndim - 1), len(shape) - (params.ndim - 1)
-    per = total
-    for i, size in enumerate(shape):
-        per //= size  # results per index of dim i
-        shared = i < offset_params or params.shape[i - offset_params] == 1
-        if i < offset_in or inputs.shape[i - offset_in] != size or not shared:
-            if per < target:
-                return None
-            continue
-        if per <= target:
-            step = target // per
-            return (i - offset_in, step) if size > step else None
-    return None
-
-
-def _pieces(core, dim: int, step: int, out_dtype, inputs: Tensor, params: Tensor):
-    """``core(inputs, params, out_dtype, out)`` piece by piece along ``dim``: the first piece
-    gives the shape of the whole, every later one is written straight into its slice."""
-    out = valid = None
-    start = 0
-    for piece in inputs.split(step, dim):
-        length = piece.shape[dim]
-        if out is None:
-            result, mask = core(piece, params, out_dtype)
-            at = result.ndim - (inputs.ndim - dim)  # the same dim of the result
-            shape = list(result.shape)
-            shape[at] = inputs.shape[dim]
-            out = result.new_empty(shape)
-            valid = mask.new_empty(shape[:-1])
-            out.narrow(at, 0, length).copy_(result)
-        else:
-            target = out.narrow(at, start, length)
-            result, mask = core(piece, params, out_dtype, target)
-            if result is not target:  # a path that could not write in place
-                target.copy_(result)
-        valid.narrow(at, start, length).copy_(mask)
-        start += length
-    return out, valid
-
-
-def evaluate(core, inputs: Tensor, params: Tensor, out_dtype: torch.dtype):
-    """``core(inputs, params, out_dtype) -> (result, valid)``, in cache-sized pieces where that
-    pays: large inputs on the CPU, when no gradient is wanted. (With gradients the pieces'
-    saved tensors outgrow the cache anyway, and recomputing them in the backward pass, which
-    would keep only the inputs, costs more time than the cache saves.)"""
-    plan = None if _plain() or _needs_grad(inputs, params) else _chunk_plan(inputs, params)
-    if plan is None:
-        return core(inputs, params, out_dtype)
-    return _pieces(core, *plan, out_dtype, inputs, params)
-
-
-# ------------------------------------------------------------------------------------------------
-# The whole finite range. A central camera sees a point's direction only: P and s P (s > 0)
-# project alike. So a point can be scaled by a power of two, which is exact, until squares of
-# its coordinates neither overflow nor underflow; the projection of the scaled point is the
-# projection of the point, computed without losing a bit. Eager code on the CPU does so only
-# where it is needed (the models mark a point whose computation left the range invalid, so the
-# check costs one pass over the mask when every point is valid); compiled code, torch.func and
-# other devices, which cannot branch on data without a graph break or a host sync, always do.
-# Pixels have no such symmetry, but a ray converges as its pixel moves off to infinity: far
-# pixels are pulled in along their direction to a radius past which the ray does not change
-# in the dtype's precision (for the models that say so, ``far_rays_converge``).
-
-
-def ordinary_range(dtype: torch.dtype) -> tuple[float, float]:
-    """``(low, high)``: magnitudes ``2^(emin/4)`` and ``2^(emax/4)`` (2.3e-10 and 4.3e9 in
-    float32, 1.7e-77 and 1.2e77 in float64) between which squares, their sums and the models'
-    products of a few of them stay normal and finite. Points are scaled into it when needed.
-
-    Example:
-        >>> ordinary_range(torch.float32)
-        (2.3283064365386963e-10, 4294967296.0)
-    """
-    high = 2.0 ** (math.frexp(torch.finfo(dtype).max)[1] // 4)
-    return 1.0 / high, high
-
-
-def far_radius(dtype: torch.dtype) -> float:
-    """The radius ``R = 2^(emax/4 - 4)`` of the normalised image plane (2.7e8 in float32,
-    7.2e75 in float64) to which a farther pixel is pulled in along its direction. A ray of the
-    unified models differs from its limit at infinity by O(1 / r), below the dtype's precision
-    at ``R``; up to ``8 R``, from which on those models call a pixel invalid until it is pulled
-    in, ``r^4`` (the square of their ``mz``) stays finite.
-
-    Example:
-        >>> far_radius(torch.float32)
-        268435456.0
-    """
-    return ordinary_range(dtype)[1] / 16
-
-
-def far_squared(dtype: torch.dtype) -> float:
-    """``(8 R)^2`` for ``R = far_radius(dtype)``: from this squared radius of the normalised
-    image plane on, a model with ``far_rays_converge`` calls a pixel invalid (the driver then
-    pulls it in to ``[R, 2 R)``)."""
-    return (8 * far_radius(dtype)) ** 2
-
-
-_BITS = {torch.float32: (torch.int32, 23, 254), torch.float64: (torch.int64, 52, 2046)}
-
-
-def power_of_two_scale(largest: Tensor) -> Tensor:
-    """The power of two ``s`` with ``largest * s`` in ``[1, 2)`` for finite ``largest >= 0``
-    (in ``[2, 4)`` for the top binade, whose reciprocal power would be subnormal); zero and
-    subnormal values get the largest normal scale, ``2^(-emin)`` (2^126 in float32), which
-    brings every subnormal above ``2^-23``. Exact, from the exponent bits.
-
-    Example:
-        >>> power_of_two_scale(torch.tensor([3.0, 1e30, 3e38, 0.0]))
-        tensor([5.0000e-01, 1.5777e-30, 1.1755e-38, 8.5071e+37])
-    """
-    integer, shift, top = _BITS[largest.dtype]
-    biased = (largest.view(integer) >> shift).clamp(1, top - 1)
-    return (torch.full_like(biased, top) - biased).bitwise_left_shift_(shift).view(largest.dtype)
-
-
-class _Scale(torch.autograd.Function):
-    """``inputs * scale`` for a detached ``scale`` that the result does not depend on (the
-    model is invariant to it): the gradient is the exact one, ``scale * grad``, saturated at the
-    dtype's largest finite value where the exact gradient of a point within about
-    ``f / finfo.max`` of the camera centre overflows."""
-
-    generate_vmap_rule = True
-
-    @staticmethod
-    def forward(inputs, scale):
-        return inputs * scale
-
-    @staticmethod
-    def setup_context(ctx, inputs, output):
-        ctx.save_for_backward(inputs[1])
-        ctx.save_for_forward(inputs[1])
-
-    @staticmethod
-    def backward(ctx, grad):
-        (scale,) = ctx.saved_tensors
-        big = torch.finfo(grad.dtype).max
-        return (grad * scale).clamp(-big, big), None
-
-
-class _ScaleForward(_Scale):
-    """``_Scale`` with forward-mode AD (dynamo cannot trace a custom ``jvp``: compiled code
-    takes ``_Scale``)."""
-
-    @staticmethod
-    def jvp(ctx, tangent, _):
-        (scale,) = ctx.saved_tensors
-        big = torch.finfo(tangent.dtype).max
-        return (tangent * scale).clamp(-big, big)
-
-
-def _function(compiled: type[torch.autograd.Function], eager: type[torch.autograd.Function]):
-    """The autograd Function to apply: ``eager`` (with forward-mode AD) unless compiling."""
-    return compiled if torch.compiler.is_compiling() else eager
-
-
-def scale_points(points: Tensor) -> Tensor:
-    """``points`` ``(..., 3)``, each multiplied by ``power_of_two_scale`` of its largest
-    ``|coordinate|`` (into ``[1, 2)``; subnormal points by ``2^(-emin)``; the origin stays):
-    what a central projection sees alike.
-
-    Example:
-        >>> scale_points(torch.tensor([[1e30, 0.0, -1e30], [1e-20, 3e-20, 0.0]]))
-        tensor([[ 1.5777,  0.0000, -1.5777],
-                [ 0.3689,  1.1068,  0.0000]])
-    """
-    largest = points.detach().abs().amax(-1, keepdim=True)
-    return _function(_Scale, _ScaleForward).apply(points, power_of_two_scale(largest))
-
-
-class _Widen(torch.autograd.Function):
-    """``inputs.to(dtype)`` for half-precision inputs, whose gradient is saturated at the
-    input dtype's largest finite value on the way back (float16 overflows at 65504, which the
-    gradient of a point a millimetre from the camera exceeds) instead of rounded to inf."""
-
-    generate_vmap_rule = True
-
-    @staticmethod
-    def forward(inputs, dtype):
-        return inputs.to(dtype)
-
-    @staticmethod
-    def setup_context(ctx, inputs, output):
-        ctx.dtype, ctx.compute = inputs[0].dtype, inputs[1]
-
-    @staticmethod
-    def backward(ctx, grad):
-        big = torch.finfo(ctx.dtype).max
-        return grad.clamp(-big, big).to(ctx.dtype), None
-
-
-class _WidenForward(_Widen):
-    """``_Widen`` with forward-mode AD (see ``_ScaleForward``)."""
-
-    @staticmethod
-    def jvp(ctx, tangent, _):
-        return tangent.to(ctx.compute)
-
-
-def _widen(tensor: Tensor, dtype: torch.dtype) -> Tensor:
-    """``tensor.to(dtype)``, with ``_Widen``'s saturating gradient for half precision."""
-    if tensor.dtype in _HALF_DTYPES and _needs_grad(tensor):
-        return _function(_Widen, _WidenForward).apply(tensor, dtype)
-    return tensor.to(dtype)
-
-
-def _always_scale(inputs: Tensor) -> bool:
-    """Whether the range is handled without looking at the data (no branch on it)."""
-    return _plain() or inputs.device.type != "cpu"
-
-
-def _has_extreme_points(points: Tensor, valid: Tensor) -> bool:
-    """Whether a point the model called invalid lies outside ``ordinary_range`` (and is not the
-    origin), so that rescaling it may change the answer."""
-    suspects = torch.broadcast_to(points.detach(), (*valid.shape, 3))[~valid]
-    largest = suspects.abs().amax(-1)
-    low, high = ordinary_range(points.dtype)
-    return bool(((largest > high) | ((largest < low) & (largest > 0))).any())
-
-
-def _has_far_pixels(pixels: Tensor, params: Tensor) -> bool:
-    """Whether some pixel may lie farther than ``far_radius`` on the normalised image plane
-    (a bound from the largest pixel, principal point and the smallest focal length)."""
-    p = params.detach()
-    low, high = torch.aminmax(pixels.detach())  # one pass, no temporary
-    extent = torch.maximum(-low, high) + p[..., 2:4].abs().amax()
-    return bool(extent > far_radius(pixels.dtype) * p[..., :2].amin())
-
-
-def pull_in(mx: Tensor, my: Tensor) -> tuple[Tensor, Tensor]:
-    """``(mx, my)`` shortened along its direction, by a power of two, to a length within
-    ``[R, 2 R)`` (``R = far_radius``) where it is longer; inf (a pixel offset past the float
-    range over a focal length below 1) counts as the largest finite value."""
-    big = torch.finfo(mx.dtype).max
-    mx, my = mx.clamp(-big, big), my.clamp(-big, big)
-    largest = torch.maximum(mx.detach().abs(), my.detach().abs())
-    radius = far_radius(mx.dtype)
-    factor = torch.where(largest > radius, power_of_two_scale(largest) * radius, 1.0)
-    return mx * factor, my * factor
-
-
-def tiny(dtype: torch.dtype) -> float:
-    """The smallest squared length treated as non-zero: keeps 1 / sqrt(.) finite in ``dtype``."""
-    return torch.finfo(dtype).tiny
-
-
-def epsilon(dtype: torch.dtype) -> float:
-    """The relative margin kept from a validity boundary so that divisions stay bounded."""
-    return torch.finfo(dtype).eps
-
-
 def _bind(model: str, names: Sequence[str], values: Sequence[Any], named: dict) -> tuple:
     """Positional and named parameter values in the order of ``names``."""
     for name in named:
@@ -623,21 +162,6 @@ def _bind(model: str, names: Sequence[str], values: Sequence[Any], named: dict) 
     if missing:
         raise TypeError(f"{model} is missing parameter(s) {', '.join(missing)}")
     return (*values, *(named[name] for name in names[len(values) :]))
-
-
-def _as_size(size: Any, argument: str = "size") -> tuple[int, int] | None:
-    if size is None:
-        return None
-    try:
-        width, height = size
-    except (TypeError, ValueError):
-        raise ValueError(f"{argument} must be (width, height), got {size!r}") from None
-    for value in (width, height):
-        if isinstance(value, bool) or int(value) != value or value <= 0:
-            raise ValueError(
-                f"{argument} must be two positive integers (width, height), got {size!r}"
-            )
-    return int(width), int(height)
 
 
 class CameraModel:
@@ -777,7 +301,7 @@ class CameraModel:
 
     def _init(self, params: Tensor, size: Any, check: bool) -> None:
         self._params = params
-        self._size = _as_size(size)
+        self._size = as_size(size)
         if check:
             self.check()
 
@@ -1101,26 +625,139 @@ class CameraModel:
             raise ValueError(
                 f"{argument} is on {inputs.device} but the camera is on {self._params.device}"
             )
+        params, compute, out_dtype = self._aligned(inputs.shape[:-1], inputs.dtype, argument, width)
+        return params, _widen(inputs, compute), out_dtype
+
+    def _aligned(
+        self, leading: Sequence[int], dtype: torch.dtype, argument: str, width: int | str
+    ) -> tuple[Tensor, torch.dtype, torch.dtype]:
+        """(the parameters aligned with inputs of ``leading`` shape, ``(*B, *1, P)``, in the
+        compute dtype; the compute dtype; the output dtype)."""
         batch = self.batch_shape
-        leading = inputs.ndim - 1
-        if leading > len(batch):
-            sample_dims = leading - len(batch)
+        if len(leading) > len(batch):
+            sample_dims = len(leading) - len(batch)
             try:
-                broadcast_shape(batch, inputs.shape[: len(batch)])
+                broadcast_shape(batch, leading[: len(batch)])
             except RuntimeError:
+                shape = (*leading, width) if isinstance(width, int) else tuple(leading)
+                tail = f", {width}" if isinstance(width, int) else ""
                 raise ValueError(
-                    f"{argument} of shape {tuple(inputs.shape)} does not broadcast with the camera "
-                    f"batch {tuple(batch)}: expected (*{tuple(batch)}, *S, {width}) with each batch "
-                    f"dim equal or 1, or (*S, {width}) shared by every camera with at most "
+                    f"{argument} of shape {tuple(shape)} does not broadcast with the camera "
+                    f"batch {tuple(batch)}: expected (*{tuple(batch)}, *S{tail}) with each batch "
+                    f"dim equal or 1, or (*S{tail}) shared by every camera with at most "
                     f"{len(batch)} sample dims"
                 ) from None
         else:
-            sample_dims = leading
-        out_dtype = torch.promote_types(self._params.dtype, inputs.dtype)
-        compute = torch.float32 if out_dtype in _HALF_DTYPES else out_dtype
+            sample_dims = len(leading)
+        out_dtype = torch.promote_types(self._params.dtype, dtype)
+        compute = torch.float32 if out_dtype in HALF_DTYPES else out_dtype
         params = _widen(self._params, compute)
         params = params.reshape(*batch, *([1] * sample_dims), params.shape[-1])
-        return params, _widen(inputs, compute), out_dtype
+        return params, compute, out_dtype
+
+    def _prepare_planes(
+        self, planes: Sequence[Tensor], names: str, argument: str
+    ) -> tuple[Tensor, list[Tensor], torch.dtype]:
+        """``_prepare`` for coordinate planes (``names`` such as ``"x, y, z"``): each checked,
+        all broadcast to one shape, in the compute dtype."""
+        for name, plane in zip(names.split(", "), planes, strict=True):
+            if not isinstance(plane, Tensor):
+                raise TypeError(f"{name} must be a torch.Tensor, got {type(plane).__name__}")
+            if not plane.is_floating_point():
+                raise TypeError(f"{name} must be a floating tensor, got dtype {plane.dtype}")
+            if plane.device != self._params.device:
+                raise ValueError(
+                    f"{name} is on {plane.device} but the camera is on {self._params.device}"
+                )
+        try:
+            shape = broadcast_shape(*(plane.shape for plane in planes))
+        except RuntimeError:
+            shapes = ", ".join(
+                f"{n}={tuple(t.shape)}" for n, t in zip(names.split(", "), planes, strict=True)
+            )
+            raise ValueError(f"{argument} planes do not broadcast: {shapes}") from None
+        dtype = planes[0].dtype
+        for plane in planes[1:]:
+            dtype = torch.promote_types(dtype, plane.dtype)
+        params, compute, out_dtype = self._aligned(shape, dtype, argument, f"planes {names}")
+        planes = [_widen(torch.broadcast_to(plane, shape), compute) for plane in planes]
+        return params, planes, out_dtype
+
+    def project_planes(self, x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """``project`` for points given as separate coordinate planes, results as planes.
+
+        The same pixels, masks and gradients as ``project`` on ``torch.stack((x, y, z), -1)``,
+        without interleaving: no stack on the way in, no unbind on the way out, so compiled
+        code over planes vectorises (the rectification maps are built this way).
+
+        Args:
+            x, y, z: ``(*B, *S)`` coordinates (or ``(*S)`` shared by every camera), of one
+                shape or broadcastable to one.
+
+        Returns:
+            ``(u, v, valid)``, each ``(*B, *S)``.
+
+        Example:
+            >>> from unicam import UCM
+            >>> cam = UCM(300.0, 300.0, 320.0, 240.0, alpha=0.6)
+            >>> u, v, valid = cam.project_planes(torch.tensor([0.0, 1.0]), torch.zeros(2), torch.ones(2))
+            >>> u, v, valid
+            (tensor([320.0000, 560.2830]), tensor([240., 240.]), tensor([True, True]))
+        """
+        params, (x, y, z), out_dtype = self._prepare_planes((x, y, z), "x, y, z", "points")
+        if fastpath.always_scale(x):
+            x, y, z = scale_planes(x, y, z)
+            return self._planes_projected(params, x, y, z, out_dtype)
+        u, v, valid = self._planes_projected(params, x, y, z, out_dtype)
+        if not bool(valid.all()) and fastpath.has_extreme_planes((x, y, z), valid):
+            return self._planes_projected(params, *scale_planes(x, y, z), out_dtype)
+        return u, v, valid
+
+    @classmethod
+    def _planes_projected(cls, params, x, y, z, out_dtype):
+        fx, fy, cx, cy, *extra = params.unbind(-1)
+        mx, my, valid = cls._project(tuple(extra), x, y, z)
+        u, v = _saturated(fx * mx + cx, out_dtype), _saturated(fy * my + cy, out_dtype)
+        return u, v, valid.expand(u.shape)
+
+    def unproject_planes(self, u: Tensor, v: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """``unproject`` for pixels given as separate planes ``u`` and ``v``, rays as planes.
+
+        The same rays, masks and gradients as ``unproject`` on ``torch.stack((u, v), -1)``.
+
+        Args:
+            u, v: ``(*B, *S)`` pixel coordinates (or ``(*S)`` shared by every camera).
+
+        Returns:
+            ``(x, y, z, valid)``, each ``(*B, *S)``: the unit rays' coordinates and the mask.
+
+        Example:
+            >>> from unicam import Pinhole
+            >>> x, y, z, valid = Pinhole(500.0, 500.0, 320.0, 240.0).unproject_planes(
+            ...     torch.tensor([320.0]), torch.tensor([240.0]))
+            >>> x, y, z, valid
+            (tensor([0.]), tensor([0.]), tensor([1.]), tensor([True]))
+        """
+        params, (u, v), out_dtype = self._prepare_planes((u, v), "u, v", "pixels")
+        cls = type(self)
+        if not cls.far_rays_converge:
+            return cls._planes_unprojected(params, u, v, out_dtype)
+        if fastpath.always_scale(u):
+            return cls._planes_unprojected(params, u, v, out_dtype, far=True)
+        x, y, z, valid = cls._planes_unprojected(params, u, v, out_dtype)
+        if not bool(valid.all()) and fastpath.has_far_pixels((u, v), params):
+            return cls._planes_unprojected(params, u, v, out_dtype, far=True)
+        return x, y, z, valid
+
+    @classmethod
+    def _planes_unprojected(cls, params, u, v, out_dtype, far: bool = False):
+        fx, fy, cx, cy, *extra = params.unbind(-1)
+        mx, my = (u - cx) / fx, (v - cy) / fy
+        if far:
+            mx, my = pull_in(mx, my)
+        x, y, z, valid = cls._unproject(tuple(extra), mx, my)
+        x, y, z = torch.broadcast_tensors(x, y, z)
+        return x.to(out_dtype), y.to(out_dtype), z.to(out_dtype), valid.expand(x.shape)
 
     def project(self, points: Tensor) -> tuple[Tensor, Tensor]:
         """Project 3D points in the camera frame to pixels.
@@ -1141,22 +778,17 @@ class CameraModel:
         """
         params, points, out_dtype = self._prepare(points, 3, "points")
         core = type(self)._project_points
-        if _always_scale(points):
+        if fastpath.always_scale(points):
             return evaluate(core, scale_points(points), params, out_dtype)
         pixels, valid = evaluate(core, points, params, out_dtype)
-        if not bool(valid.all()) and _has_extreme_points(points, valid):
+        if not bool(valid.all()) and fastpath.has_extreme_points(points, valid):
             return evaluate(core, scale_points(points), params, out_dtype)
         return pixels, valid
 
     @classmethod
     def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
         fx, fy, cx, cy, *extra = params.unbind(-1)
-        x, y, z = points.unbind(-1)
-        if points.shape[-2:].numel() >= _COLUMNS_FROM and not (_plain() or _needs_grad(points)):
-            # The columns of an interleaved (..., 3) tensor have stride 3, on which ATen's
-            # elementwise kernels run about 4x slower than on contiguous data; every model
-            # reads each coordinate several times, so one copy per column pays for itself.
-            x, y, z = x.contiguous(), y.contiguous(), z.contiguous()
+        x, y, z = fastpath.columns(points)
         mx, my, valid = cls._project(tuple(extra), x, y, z)
         pixels = pixels_from(mx, my, (fx, fy), (cx, cy), out_dtype, out)
         # A mask that depends on the points alone (the pinhole's) still gets the full shape.
@@ -1183,10 +815,10 @@ class CameraModel:
         cls = type(self)
         if not cls.far_rays_converge:
             return evaluate(cls._unproject_pixels, pixels, params, out_dtype)
-        if _always_scale(pixels):
+        if fastpath.always_scale(pixels):
             return evaluate(cls._unproject_pulled_in, pixels, params, out_dtype)
         rays, valid = evaluate(cls._unproject_pixels, pixels, params, out_dtype)
-        if not bool(valid.all()) and _has_far_pixels(pixels, params):
+        if not bool(valid.all()) and fastpath.has_far_pixels(pixels, params):
             return evaluate(cls._unproject_pulled_in, pixels, params, out_dtype)
         return rays, valid
 
@@ -1392,7 +1024,7 @@ class CameraModel:
     # the image plane
 
     def _image_size(self, size: Sequence[int] | None, what: str) -> tuple[int, int]:
-        size = _as_size(size)
+        size = as_size(size)
         if size is None:
             size = self._size
         if size is None:
@@ -1424,7 +1056,7 @@ class CameraModel:
         width, height = self._image_size(size, "in_image")
         if not isinstance(pixels, Tensor) or pixels.ndim == 0 or pixels.shape[-1] != 2:
             raise ValueError("pixels must be a tensor of shape (..., 2)")
-        return inside_image(*pixels.unbind(-1), (width, height), margin)
+        return imageplane.inside_image(*pixels.unbind(-1), (width, height), margin)
 
     def scale(self, factor: float | Sequence[float]) -> CameraModel:
         """The camera of the image resized by ``factor`` (or ``(sx, sy)``).
@@ -1463,16 +1095,12 @@ class CameraModel:
             >>> Pinhole(458.654, 457.296, 367.215, 248.375, size=(752, 480)).resize((384, 256)).size
             (384, 256)
         """
-        new = _as_size(size)
+        new = as_size(size)
         old = self._image_size(from_size, "resize")
         return self._scaled(new[0] / old[0], new[1] / old[1], new)
 
     def _scaled(self, sx: float, sy: float, size: tuple[int, int] | None) -> CameraModel:
-        p = self._params
-        factors = p.new_tensor([sx, sy, sx, sy])
-        offsets = p.new_tensor([0.0, 0.0, 0.5 * (sx - 1), 0.5 * (sy - 1)])
-        linear = p[..., :4] * factors + offsets
-        return self._like(torch.cat((linear, p[..., 4:]), -1), size)
+        return self._like(imageplane.scaled_params(self._params, sx, sy), size)
 
     def crop(self, offset: Sequence[float], size: Sequence[int] | None = None) -> CameraModel:
         """The camera of the image cropped at ``offset = (x0, y0)``: ``c' = c - (x0, y0)``.
@@ -1490,13 +1118,11 @@ class CameraModel:
         x0, y0 = offset
         if size is None and self._size is not None:
             size = (self._size[0] - x0, self._size[1] - y0)
-        new = _as_size(size, "size")
+        new = as_size(size, "size")
         if self._size is not None and new is not None:
             if x0 < 0 or y0 < 0 or x0 + new[0] > self._size[0] or y0 + new[1] > self._size[1]:
                 raise ValueError(f"crop {offset} + {new} lies outside the image {self._size}")
-        shift = self._params.new_tensor([0.0, 0.0, float(x0), float(y0)])
-        p = self._params
-        return self._like(torch.cat((p[..., :4] - shift, p[..., 4:]), -1), new)
+        return self._like(imageplane.cropped_params(self._params, x0, y0), new)
 
     def flip(self, size: Sequence[int] | None = None, axis: str = "x") -> CameraModel:
         """The camera of the mirrored image: ``cx' = W - 1 - cx`` (or ``cy' = H - 1 - cy``).
@@ -1512,14 +1138,9 @@ class CameraModel:
             tensor(339.)
         """
         width, height = self._image_size(size, "flip")
-        if axis not in ("x", "y"):
-            raise ValueError(f"axis must be 'x' or 'y', got {axis!r}")
-        index, extent = (2, width) if axis == "x" else (3, height)
-        odd = {index} | {self.param_names.index(n) for n in self.odd_under_flip.get(axis, ())}
-        p = self._params
-        signs = p.new_tensor([-1.0 if i in odd else 1.0 for i in range(p.shape[-1])])
-        offset = p.new_tensor([extent - 1.0 if i == index else 0.0 for i in range(p.shape[-1])])
-        return self._like(p * signs + offset)
+        odd = [self.param_names.index(n) for n in self.odd_under_flip.get(axis, ())]
+        extent = width if axis == "x" else height
+        return self._like(imageplane.flipped_params(self._params, extent, axis, odd))
 
     def fov(self, size: Sequence[int] | None = None, samples: int = 2001) -> Tensor:
         """Field of view in degrees, ``(*B, 3)``: horizontal, vertical and diagonal.
@@ -1533,43 +1154,17 @@ class CameraModel:
             >>> Pinhole(320., 320., 319.5, 239.5, size=(640, 480)).fov()[0].round()
             tensor(90.)
         """
-        width, height = self._image_size(size, "fov")
-        camera = self.detach().to(torch.float64)
-        lines = [
-            ((-0.5, (height - 1) / 2), (width - 0.5, (height - 1) / 2)),
-            (((width - 1) / 2, -0.5), ((width - 1) / 2, height - 0.5)),
-            ((-0.5, -0.5), (width - 0.5, height - 0.5)),
-        ]
-        t = torch.linspace(0.0, 1.0, samples, dtype=torch.float64, device=self.device)
-        t = t.expand(*self.batch_shape, samples)
-        result = []
-        for (u0, v0), (u1, v1) in lines:
+        size = self._image_size(size, "fov")
+        return imageplane.field_of_view(self, size, samples).to(self.dtype)
 
-            def unproject(t, u0=u0, v0=v0, u1=u1, v1=v1):
-                pixels = torch.stack((u0 + (u1 - u0) * t, v0 + (v1 - v0) * t), -1)
-                return camera.unproject(pixels)
 
-            rays, valid = unproject(t)
-            index = torch.arange(samples, device=self.device).expand(valid.shape)
-            first = torch.where(valid, index, samples).amin(-1, keepdim=True).clamp(max=samples - 1)
-            last = torch.where(valid, index, -1).amax(-1, keepdim=True).clamp(min=0)
-            # Where the valid region ends inside the image (a fisheye circle), bisect between
-            # the outermost valid sample and its invalid neighbour: the angle changes fastest
-            # right at that edge, so the sample grid alone would fall short.
-            ends = []
-            for inner, step in ((first, -1), (last, 1)):
-                outer = (inner + step).clamp(0, samples - 1)
-                good, bad = t.gather(-1, inner), t.gather(-1, outer)
-                for _ in range(48):
-                    middle = 0.5 * (good + bad)
-                    ok = unproject(middle)[1]
-                    good, bad = torch.where(ok, middle, good), torch.where(ok, bad, middle)
-                ray = unproject(good)[0]
-                ends.append(torch.atan2(ray[..., :2].norm(dim=-1), ray[..., 2]))
-            spread = ends[0] + ends[1]
-            spread = torch.where(valid.any(-1, keepdim=True), spread, torch.zeros_like(spread))
-            result.append(spread[..., 0])
-        return torch.rad2deg(torch.stack(result, -1)).to(self.dtype)
+def _saturated(values: Tensor, dtype: torch.dtype) -> Tensor:
+    """``values.to(dtype)``, saturated at a half dtype's largest finite value (as
+    ``fastpath.pixels_from``): a pixel far off the image is still a finite number."""
+    if dtype in HALF_DTYPES:
+        big = torch.finfo(dtype).max
+        values = values.clamp(-big, big)
+    return values.to(dtype)
 
 
 def _check_kind(kind: str) -> str:

@@ -35,7 +35,8 @@ from collections.abc import Iterable, Mapping, Sequence
 import torch
 from torch import Tensor, nn
 
-from .base import CameraModel, _as_size
+from .base import CameraModel
+from .imageplane import as_size
 
 __all__ = ["CameraSet", "LearnableCamera"]
 
@@ -95,7 +96,7 @@ class LearnableCamera(nn.Module):
     ) -> None:
         super().__init__()
         self.model = model
-        self.size = _as_size(size)
+        self.size = as_size(size)
         if self.size is None:
             raise ValueError("size must be (width, height)")
         names = model.param_names
@@ -162,7 +163,7 @@ class LearnableCamera(nn.Module):
             >>> LearnableCamera.from_size(EUCM, (384, 256)).camera()
             EUCM(fx=320, fy=320, cx=191.5, cy=127.5, alpha=0.5, beta=1, size=(384, 256), dtype=torch.float64)
         """
-        width, height = _as_size(size)
+        width, height = as_size(size)
         focal = (width + height) / 2
         init = [focal, focal, (width - 1) / 2, (height - 1) / 2, *model.default_extra()]
         return cls(model, (width, height), init, **options)
@@ -182,7 +183,7 @@ class LearnableCamera(nn.Module):
         """
         if camera.batch_shape != ():
             raise ValueError(f"from_camera takes a single camera, got {tuple(camera.batch_shape)}")
-        size = _as_size(size) or camera.size
+        size = as_size(size) or camera.size
         if size is None:
             raise ValueError("from_camera needs the image size: pass size= or set it on the camera")
         if camera.size is not None and camera.size != size:
@@ -213,7 +214,7 @@ class LearnableCamera(nn.Module):
     def forward(self, size: Sequence[int] | None = None) -> CameraModel:
         """The camera (``batch_shape ()``), at ``size`` if given (a resize), else its own."""
         camera = self.model.from_params(self.values(), self.size, check=False)
-        size = _as_size(size)
+        size = as_size(size)
         return camera if size is None or size == self.size else camera.resize(size)
 
     def camera(self, size: Sequence[int] | None = None) -> CameraModel:
@@ -221,7 +222,7 @@ class LearnableCamera(nn.Module):
         with torch.no_grad():
             values = self.values().detach().double().cpu()
         camera = self.model.from_params(values, self.size)
-        size = _as_size(size)
+        size = as_size(size)
         return camera if size is None or size == self.size else camera.resize(size)
 
     def _indices(self, groups: Sequence[str]) -> list[int]:

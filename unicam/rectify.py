@@ -16,8 +16,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .base import CameraModel, _as_size, inside_image
+from .base import CameraModel
 from .geometry import pixel_grid, pixel_planes, to_grid
+from .imageplane import as_size, inside_image
 from .models import Pinhole
 
 __all__ = ["INVALID", "pinhole_for", "remap_grid", "remap_maps", "source_pixels", "undistort_image"]
@@ -130,14 +131,11 @@ def _plane_maps(
     # Compiled, one flat pixel index: inductor then fuses the whole map into a single loop,
     # where the (H, W) planes of expand split it in two (1.0 ms against 3.3 ms at 752 x 480).
     u, v = pixel_planes(height, width, dtype, device, flat=torch.compiler.is_compiling())
-    fx, fy, cx, cy, *extra = dst.params.unbind(-1)
-    x, y, z, valid = type(dst)._unproject(tuple(extra), (u - cx) / fx, (v - cy) / fy)
+    x, y, z, valid = dst.unproject_planes(u, v)
     if R is not None:
         # A destination ray r is the source ray R^T r.
         x, y, z = (R[0, i] * x + R[1, i] * y + R[2, i] * z for i in range(3))
-    fx, fy, cx, cy, *extra = src.params.unbind(-1)
-    mx, my, src_valid = type(src)._project(tuple(extra), x, y, z)
-    map_x, map_y = fx * mx + cx, fy * my + cy
+    map_x, map_y, src_valid = src.project_planes(x, y, z)
     valid = valid & src_valid
     if src.size is not None:
         valid = valid & inside_image(map_x, map_y, src.size)
@@ -348,7 +346,7 @@ def pinhole_for(
     """
     if src.batch_shape:
         raise ValueError("pinhole_for takes a single source camera")
-    width, height = _as_size(size) or src._image_size(None, "pinhole_for")
+    width, height = as_size(size) or src._image_size(None, "pinhole_for")
     cx, cy = (width - 1) / 2, (height - 1) / 2
     if (fov is None) == (balance is None):
         raise ValueError("pass exactly one of fov (degrees) or balance (0 to 1)")

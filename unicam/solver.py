@@ -25,7 +25,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from .base import _plain
+from .fastpath import plain
 
 __all__ = [
     "count_below",
@@ -169,7 +169,7 @@ def per_camera(op, k: Tensor):
     same camera would otherwise repeat a search that costs more than projecting a thousand
     points. Fresh copies are returned (a compiled graph may reuse an op's output buffer).
     Other devices, torch.func and forward-mode AD compute it each time."""
-    if k.device.type != "cpu" or k.dtype not in (torch.float32, torch.float64) or _plain():
+    if k.device.type != "cpu" or k.dtype not in (torch.float32, torch.float64) or plain():
         return op(k)
     if k.numel() > 4096:
         return op(k)

@@ -35,8 +35,9 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
-from .base import CameraModel, _as_size
+from .base import CameraModel
 from .geometry import pixel_grid, so3_exp
+from .imageplane import as_size
 
 __all__ = [
     "Room",
@@ -73,13 +74,13 @@ def reference_camera(model: str, size: Sequence[int] = (752, 480)) -> CameraMode
         >>> reference_camera("ds", (384, 256)).size
         (384, 256)
     """
-    from .models import MODELS
+    from .models import get_model
 
-    name = model.lower()
-    if name not in _REFERENCE or name not in MODELS:
+    cls = get_model(model)
+    if cls.name not in _REFERENCE:
         raise ValueError(f"no reference camera for {model!r}; expected one of {sorted(_REFERENCE)}")
-    camera = MODELS[name](*_REFERENCE[name], size=(752, 480), dtype=torch.float64)
-    return camera.resize(_as_size(size))
+    camera = cls(*_REFERENCE[cls.name], size=(752, 480), dtype=torch.float64)
+    return camera.resize(as_size(size))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -362,7 +363,7 @@ def render(
     """
     if camera.batch_shape != ():
         raise ValueError(f"render takes a single camera, got batch {tuple(camera.batch_shape)}")
-    size = _as_size(size) or camera.size
+    size = as_size(size) or camera.size
     if size is None:
         raise ValueError("render needs the image size: pass size=(width, height) or set it")
     if supersample < 1:
@@ -559,7 +560,7 @@ def render_sequence(
         >>> seq.camera.size, seq.images.shape, seq.poses.dtype
         ((94, 60), torch.Size([2, 1, 60, 94]), torch.float64)
     """
-    size = _as_size(size)
+    size = as_size(size)
     if size is not None and camera.size is not None and size != camera.size:
         camera = camera.resize(size)
     elif size is not None:

@@ -30,8 +30,9 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .base import CameraModel, _as_size
+from .base import CameraModel
 from .geometry import OUTSIDE, pixel_grid, to_grid
+from .imageplane import as_size
 
 __all__ = ["OUTSIDE", "pixel_grid", "synthesize", "warp_grid"]
 
@@ -103,7 +104,7 @@ def warp_grid(
             raise ValueError(
                 f"{name} camera batch {tuple(camera.batch_shape)} does not match depth batch {batch}"
             )
-    size = _as_size(source_size) or source.size or (width, height)
+    size = as_size(source_size) or source.size or (width, height)
     dtype = torch.promote_types(depth.dtype, target.dtype)
     pixels = pixel_grid(height, width, dtype, depth.device)
 

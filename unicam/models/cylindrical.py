@@ -6,7 +6,8 @@ import math
 
 import torch
 
-from ..base import CameraModel, epsilon, nonzero_sqrt, safe_divide, tiny
+from ..base import CameraModel
+from ..numerics import epsilon, nonzero_sqrt, safe_divide, tiny
 
 
 class Cylindrical(CameraModel):

@@ -9,7 +9,8 @@ from typing import Any
 
 import torch
 
-from ..base import CameraModel, nonzero_sqrt, tiny
+from ..base import CameraModel
+from ..numerics import nonzero_sqrt, tiny
 
 
 class Equirectangular(CameraModel):

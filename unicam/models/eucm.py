@@ -6,7 +6,8 @@ import math
 
 import torch
 
-from ..base import Bound, CameraModel, FileForm, SpecialCase, nonzero_sqrt, sum_of_squares, tiny
+from ..base import Bound, CameraModel, FileForm, SpecialCase
+from ..numerics import nonzero_sqrt, sum_of_squares, tiny
 from .ucm import unified_mz, unified_project
 
 

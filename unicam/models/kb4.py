@@ -12,7 +12,9 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, FileForm, broadcast_shape, epsilon, nonzero_sqrt, tiny
+from ..base import CameraModel, FileForm
+from ..fastpath import broadcast_shape
+from ..numerics import epsilon, nonzero_sqrt, tiny
 from ..solver import count_below, detached_root, first_root, newton_step, per_camera_op
 
 _TABLE = 16  # angles per camera in the table that brackets each unprojection's root

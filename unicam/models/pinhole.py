@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import torch
 
-from ..base import CameraModel, FileForm, far_squared, in_front, safe_reciprocal
+from ..base import CameraModel, FileForm
+from ..numerics import far_squared, in_front, safe_reciprocal
 
 
 class Pinhole(CameraModel):

@@ -8,7 +8,9 @@ from collections.abc import Sequence
 import torch
 from torch import Tensor
 
-from ..base import CameraModel, FileForm, SpecialCase, broadcast_shape, epsilon, tiny
+from ..base import CameraModel, FileForm, SpecialCase
+from ..fastpath import broadcast_shape
+from ..numerics import epsilon, tiny
 from ..solver import (
     count_below,
     detached_root,

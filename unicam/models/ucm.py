@@ -9,18 +9,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ..base import (
-    Bound,
-    CameraModel,
-    FileForm,
-    SpecialCase,
-    epsilon,
-    far_squared,
-    nonzero_sqrt,
-    safe_reciprocal,
-    sum_of_squares,
-    tiny,
-)
+from ..base import Bound, CameraModel, FileForm, SpecialCase
+from ..numerics import epsilon, far_squared, nonzero_sqrt, safe_reciprocal, sum_of_squares, tiny
 
 
 def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):

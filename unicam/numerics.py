@@ -1,0 +1,293 @@
+"""The numerics every model shares: square roots and divisions with finite gradients, the
+pinhole's domain, the tolerances, and the whole float range (points scaled by powers of two,
+far pixels pulled in).
+
+These are the building blocks of the model files (``unicam/models/*.py``); each keeps the
+value and the gradient finite for every finite input, so a model built from them returns no
+NaN, forwards or backwards.
+
+Example:
+    >>> import torch
+    >>> from unicam.numerics import nonzero_sqrt, tiny
+    >>> root, nonzero = nonzero_sqrt(torch.tensor([4.0, 0.0]), tiny(torch.float32))
+    >>> root, nonzero
+    (tensor([2., 1.]), tensor([ True, False]))
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import Tensor
+
+__all__ = [
+    "HALF_DTYPES",
+    "epsilon",
+    "far_radius",
+    "far_squared",
+    "in_front",
+    "nonzero_sqrt",
+    "ordinary_range",
+    "power_of_two_scale",
+    "pull_in",
+    "safe_divide",
+    "safe_reciprocal",
+    "scale_planes",
+    "scale_points",
+    "sum_of_squares",
+    "tiny",
+]
+
+#: The dtypes computed in float32 and rounded once at the end.
+HALF_DTYPES = (torch.float16, torch.bfloat16)
+
+
+def needs_grad(*tensors: Tensor) -> bool:
+    """Whether autograd records an operation on any of ``tensors``."""
+    return torch.is_grad_enabled() and any(t.requires_grad for t in tensors)
+
+
+def nonzero_sqrt(squared: Tensor, eps: float) -> tuple[Tensor, Tensor]:
+    """``sqrt(squared)`` with a finite gradient everywhere, and where it is (numerically) zero.
+
+    Returns ``(root, nonzero)``. Where ``squared <= eps`` the root is computed on 1 instead,
+    so neither the value nor the gradient is inf or NaN there; callers mask those entries.
+    The ``torch.where`` sits on the *input* of the square root, which is what keeps the
+    backward pass finite (a ``where`` on the output alone still propagates NaN).
+    """
+    nonzero = squared > eps
+    # in place on the fresh output of where (sqrt's backward needs only its result)
+    return torch.where(nonzero, squared, 1.0).sqrt_(), nonzero
+
+
+def sum_of_squares(*terms: Tensor) -> Tensor:
+    """``t0 * t0 + t1 * t1 + ...``, summed in place into the first product: one buffer less
+    per term (the products' backward keeps their inputs, not their results). Plain products
+    and sums, not addcmul: rounded as torch.compile's kernels round them."""
+    total = terms[0] * terms[0]
+    for term in terms[1:]:
+        square = term * term
+        total = total.add_(square) if total.shape == square.shape else total + square
+    return total
+
+
+def in_front(x: Tensor, y: Tensor, z: Tensor) -> Tensor:
+    """The pinhole's domain ``z > eps |P|`` with ``|P|^2 > tiny``: bounded ``1 / z``.
+
+    A mask needs no autograd graph: it is computed on detached values, in place.
+    """
+    x, y, z = x.detach(), y.detach(), z.detach()
+    squared = x * x
+    if squared.shape == y.shape == z.shape:
+        # detached, so one scratch buffer can take every product (a fresh buffer costs more
+        # than the arithmetic: the allocator hands back untouched pages)
+        scratch = torch.mul(y, y)
+        squared += scratch
+        squared += torch.mul(z, z, out=scratch)
+    else:
+        squared = squared + y * y + z * z
+    nonzero = squared > tiny(x.dtype)
+    return (z > squared.sqrt_().mul_(epsilon(x.dtype))) & nonzero
+
+
+def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
+    """``numerator / denominator`` where ``ok``, ``numerator`` elsewhere, NaN-free both ways."""
+    return numerator / torch.where(ok, denominator, 1.0)
+
+
+def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
+    """``1 / denominator`` where ``ok``, 1 elsewhere, NaN-free both ways (one division for
+    several numerators)."""
+    # in place on the fresh output of where (the reciprocal's backward needs only its result)
+    return torch.where(ok, denominator, 1.0).reciprocal_()
+
+
+# ------------------------------------------------------------------------------------------------
+# The whole finite range. A central camera sees a point's direction only: P and s P (s > 0)
+# project alike. So a point can be scaled by a power of two, which is exact, until squares of
+# its coordinates neither overflow nor underflow; the projection of the scaled point is the
+# projection of the point, computed without losing a bit. Eager code on the CPU does so only
+# where it is needed (the models mark a point whose computation left the range invalid, so the
+# check costs one pass over the mask when every point is valid); compiled code, torch.func and
+# other devices, which cannot branch on data without a graph break or a host sync, always do.
+# Pixels have no such symmetry, but a ray converges as its pixel moves off to infinity: far
+# pixels are pulled in along their direction to a radius past which the ray does not change
+# in the dtype's precision (for the models that say so, ``far_rays_converge``).
+
+
+def ordinary_range(dtype: torch.dtype) -> tuple[float, float]:
+    """``(low, high)``: magnitudes ``2^(emin/4)`` and ``2^(emax/4)`` (2.3e-10 and 4.3e9 in
+    float32, 1.7e-77 and 1.2e77 in float64) between which squares, their sums and the models'
+    products of a few of them stay normal and finite. Points are scaled into it when needed.
+
+    Example:
+        >>> ordinary_range(torch.float32)
+        (2.3283064365386963e-10, 4294967296.0)
+    """
+    high = 2.0 ** (math.frexp(torch.finfo(dtype).max)[1] // 4)
+    return 1.0 / high, high
+
+
+def far_radius(dtype: torch.dtype) -> float:
+    """The radius ``R = 2^(emax/4 - 4)`` of the normalised image plane (2.7e8 in float32,
+    7.2e75 in float64) to which a farther pixel is pulled in along its direction. A ray of the
+    unified models differs from its limit at infinity by O(1 / r), below the dtype's precision
+    at ``R``; up to ``8 R``, from which on those models call a pixel invalid until it is pulled
+    in, ``r^4`` (the square of their ``mz``) stays finite.
+
+    Example:
+        >>> far_radius(torch.float32)
+        268435456.0
+    """
+    return ordinary_range(dtype)[1] / 16
+
+
+def far_squared(dtype: torch.dtype) -> float:
+    """``(8 R)^2`` for ``R = far_radius(dtype)``: from this squared radius of the normalised
+    image plane on, a model with ``far_rays_converge`` calls a pixel invalid (the driver then
+    pulls it in to ``[R, 2 R)``)."""
+    return (8 * far_radius(dtype)) ** 2
+
+
+_BITS = {torch.float32: (torch.int32, 23, 254), torch.float64: (torch.int64, 52, 2046)}
+
+
+def power_of_two_scale(largest: Tensor) -> Tensor:
+    """The power of two ``s`` with ``largest * s`` in ``[1, 2)`` for finite ``largest >= 0``
+    (in ``[2, 4)`` for the top binade, whose reciprocal power would be subnormal); zero and
+    subnormal values get the largest normal scale, ``2^(-emin)`` (2^126 in float32), which
+    brings every subnormal above ``2^-23``. Exact, from the exponent bits.
+
+    Example:
+        >>> power_of_two_scale(torch.tensor([3.0, 1e30, 3e38, 0.0]))
+        tensor([5.0000e-01, 1.5777e-30, 1.1755e-38, 8.5071e+37])
+    """
+    integer, shift, top = _BITS[largest.dtype]
+    biased = (largest.view(integer) >> shift).clamp(1, top - 1)
+    return (torch.full_like(biased, top) - biased).bitwise_left_shift_(shift).view(largest.dtype)
+
+
+class _Scale(torch.autograd.Function):
+    """``inputs * scale`` for a detached ``scale`` that the result does not depend on (the
+    model is invariant to it): the gradient is the exact one, ``scale * grad``, saturated at the
+    dtype's largest finite value where the exact gradient of a point within about
+    ``f / finfo.max`` of the camera centre overflows."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(inputs, scale):
+        return inputs * scale
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(inputs[1])
+        ctx.save_for_forward(inputs[1])
+
+    @staticmethod
+    def backward(ctx, grad):
+        (scale,) = ctx.saved_tensors
+        big = torch.finfo(grad.dtype).max
+        return (grad * scale).clamp(-big, big), None
+
+
+class _ScaleForward(_Scale):
+    """``_Scale`` with forward-mode AD (dynamo cannot trace a custom ``jvp``: compiled code
+    takes ``_Scale``)."""
+
+    @staticmethod
+    def jvp(ctx, tangent, _):
+        (scale,) = ctx.saved_tensors
+        big = torch.finfo(tangent.dtype).max
+        return (tangent * scale).clamp(-big, big)
+
+
+def _function(compiled: type[torch.autograd.Function], eager: type[torch.autograd.Function]):
+    """The autograd Function to apply: ``eager`` (with forward-mode AD) unless compiling."""
+    return compiled if torch.compiler.is_compiling() else eager
+
+
+def scale_points(points: Tensor) -> Tensor:
+    """``points`` ``(..., 3)``, each multiplied by ``power_of_two_scale`` of its largest
+    ``|coordinate|`` (into ``[1, 2)``; subnormal points by ``2^(-emin)``; the origin stays):
+    what a central projection sees alike.
+
+    Example:
+        >>> scale_points(torch.tensor([[1e30, 0.0, -1e30], [1e-20, 3e-20, 0.0]]))
+        tensor([[ 1.5777,  0.0000, -1.5777],
+                [ 0.3689,  1.1068,  0.0000]])
+    """
+    largest = points.detach().abs().amax(-1, keepdim=True)
+    return _function(_Scale, _ScaleForward).apply(points, power_of_two_scale(largest))
+
+
+def scale_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """``scale_points`` for points given as coordinate planes of one (broadcast) shape.
+
+    Example:
+        >>> scale_planes(torch.tensor([1e30]), torch.tensor([0.0]), torch.tensor([-1e30]))
+        (tensor([1.5777]), tensor([0.]), tensor([-1.5777]))
+    """
+    largest = torch.maximum(torch.maximum(x.detach().abs(), y.detach().abs()), z.detach().abs())
+    scale = power_of_two_scale(largest)
+    apply = _function(_Scale, _ScaleForward).apply
+    return apply(x, scale), apply(y, scale), apply(z, scale)
+
+
+class _Widen(torch.autograd.Function):
+    """``inputs.to(dtype)`` for half-precision inputs, whose gradient is saturated at the
+    input dtype's largest finite value on the way back (float16 overflows at 65504, which the
+    gradient of a point a millimetre from the camera exceeds) instead of rounded to inf."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(inputs, dtype):
+        return inputs.to(dtype)
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.dtype, ctx.compute = inputs[0].dtype, inputs[1]
+
+    @staticmethod
+    def backward(ctx, grad):
+        big = torch.finfo(ctx.dtype).max
+        return grad.clamp(-big, big).to(ctx.dtype), None
+
+
+class _WidenForward(_Widen):
+    """``_Widen`` with forward-mode AD (see ``_ScaleForward``)."""
+
+    @staticmethod
+    def jvp(ctx, tangent, _):
+        return tangent.to(ctx.compute)
+
+
+def _widen(tensor: Tensor, dtype: torch.dtype) -> Tensor:
+    """``tensor.to(dtype)``, with ``_Widen``'s saturating gradient for half precision."""
+    if tensor.dtype in HALF_DTYPES and needs_grad(tensor):
+        return _function(_Widen, _WidenForward).apply(tensor, dtype)
+    return tensor.to(dtype)
+
+
+def pull_in(mx: Tensor, my: Tensor) -> tuple[Tensor, Tensor]:
+    """``(mx, my)`` shortened along its direction, by a power of two, to a length within
+    ``[R, 2 R)`` (``R = far_radius``) where it is longer; inf (a pixel offset past the float
+    range over a focal length below 1) counts as the largest finite value."""
+    big = torch.finfo(mx.dtype).max
+    mx, my = mx.clamp(-big, big), my.clamp(-big, big)
+    largest = torch.maximum(mx.detach().abs(), my.detach().abs())
+    radius = far_radius(mx.dtype)
+    factor = torch.where(largest > radius, power_of_two_scale(largest) * radius, 1.0)
+    return mx * factor, my * factor
+
+
+def tiny(dtype: torch.dtype) -> float:
+    """The smallest squared length treated as non-zero: keeps 1 / sqrt(.) finite in ``dtype``."""
+    return torch.finfo(dtype).tiny
+
+
+def epsilon(dtype: torch.dtype) -> float:
+    """The relative margin kept from a validity boundary so that divisions stay bounded."""
+    return torch.finfo(dtype).eps
