@@ -169,6 +169,30 @@ def test_info_names_each_format(capsys, tmp_path):
     assert f"{ucm}: unicam JSON (unicam), 1 camera\ncam0: UCM (ucm), 384 x 256" in out
 
 
+def test_info_reports_every_file_and_then_fails(capsys, tmp_path):
+    """Issue 17, defect 3: a bad file among good ones is reported, the good ones too."""
+    good = tmp_path / "good.json"
+    io.save(good, unicam.UCM(235.4, 245.1, 186.5, 132.6, 0.65, size=(384, 256)))
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("cam0: {camera_model: pinhole}\n")
+    status, out, err = cli(capsys, "info", good, bad, BASALT / "euroc_eucm_calib.json")
+    assert status == 2
+    assert out.count("cam0: ") == 2 and f"{good}: unicam JSON" in out
+    assert "euroc_eucm_calib.json: Basalt calibration JSON (basalt), 2 cameras" in out
+    assert err.count("\n") == 1 and err.startswith(f"unicam: error: {bad}: cam0")
+    status, out, err = cli(capsys, "info", bad, tmp_path / "missing.json")
+    assert status == 2 and out == "" and err.count("unicam: error: ") == 2
+
+
+def test_deep_nesting_is_one_line_and_exit_2(tmp_path):
+    """Issue 17, defect 1: the reproducer, through a real process."""
+    (tmp_path / "d.yaml").write_text("cam0: " + "[" * 1000 + "]" * 1000)
+    (tmp_path / "d.json").write_text('{"value0": ' + "[" * 100000 + "]" * 100000 + "}")
+    for name in ("d.yaml", "d.json"):
+        result = run("info", tmp_path / name)
+        assert_one_line_error(result.returncode, result.stderr, "nested too deeply")
+
+
 # ------------------------------------------------------------------------------------------------
 # convert
 

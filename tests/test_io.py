@@ -89,7 +89,15 @@ FORMAT_MODELS = {
     "unicam": sorted(set(EXAMPLES) | set(unicam.MODELS)),
     "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4"],
     "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm"],
+    "colmap": ["pinhole", "radtan", "kb4", "eucm"],
+    "colmap-bin": ["pinhole", "radtan", "kb4", "eucm"],
+    "camodocal": ["pinhole", "radtan", "kb4"],
+    "orbslam3": ["pinhole", "radtan", "kb4"],
+    "ros": ["pinhole", "radtan", "kb4"],
+    "nerfstudio": ["pinhole", "radtan", "kb4"],
 }
+# the formats that hold one camera a file
+SINGLE = ("camodocal", "ros")
 ROUND_TRIPS = [(f, m) for f, models in FORMAT_MODELS.items() for m in models]
 
 
@@ -128,6 +136,10 @@ def test_round_trip(tmp_path, format, name):
     same(camera, loaded, rtol)
 
     pair = [camera, example(name, flip=True)]
+    if format in SINGLE:
+        with pytest.raises(ValueError, match="holds one camera, got 2"):
+            io.save(path, pair, format=format)
+        return
     io.save(path, pair, format=format)
     loaded = io.load(path)
     assert isinstance(loaded, list) and len(loaded) == 2
@@ -135,7 +147,7 @@ def test_round_trip(tmp_path, format, name):
         same(original, back, rtol)
 
 
-@pytest.mark.parametrize("format", FORMAT_MODELS)
+@pytest.mark.parametrize("format", [f for f, models in FORMAT_MODELS.items() if "ds" in models])
 def test_float32_camera_saves_its_exact_values(tmp_path, format):
     camera = DS(*EXAMPLES["ds"][0], size=(752, 480))  # float32
     io.save(tmp_path / "calib", camera, format=format)
@@ -866,7 +878,7 @@ KALIBR_ERRORS = [
         mutate(lambda d: d["cam0"].update(distortion_model="rational")),
         "cam0.distortion_model: unknown distortion_model 'rational'; Kalibr's are none, radtan, equidistant, fov",
     ),
-    (
+    pytest.param(
         "omni-radtan",
         mutate(
             lambda d: d["cam1"].update(
@@ -876,7 +888,9 @@ KALIBR_ERRORS = [
                 distortion_coeffs=[-0.3, 0.1, 0.0005, 0.0005],
             )
         ),
-        "cam1.distortion_model: camera_model 'omni' with distortion_model 'radtan' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, omni+none, ds+none, eucm+none",
+        # Kalibr's omni-radtan is the Mei model, refused by its name until it is registered
+        "cam1.distortion_model: omni/radtan needs unicam model 'mei', not available",
+        marks=pytest.mark.pending_model("mei"),
     ),
     (
         "ds-radtan",
@@ -888,7 +902,7 @@ KALIBR_ERRORS = [
         mutate(lambda d: d["cam0"].update(camera_model="eucm", distortion_model="equidistant")),
         "cam0.distortion_model: camera_model 'eucm' with distortion_model 'equidistant' is not a camera unicam models",
     ),
-    (
+    pytest.param(
         "pinhole-fov",
         mutate(
             lambda d: d["cam0"].update(
@@ -898,7 +912,8 @@ KALIBR_ERRORS = [
                 distortion_coeffs=[0.9],
             )
         ),
-        "cam0.distortion_model: camera_model 'pinhole' with distortion_model 'fov' is not a camera unicam models",
+        "cam0.distortion_model: pinhole/fov needs unicam model 'fov', not available",
+        marks=pytest.mark.pending_model("fov"),
     ),
     (
         "coefficients-for-none",
@@ -958,7 +973,9 @@ KALIBR_ERRORS = [
 
 
 @pytest.mark.parametrize(
-    ("case", "change", "message"), KALIBR_ERRORS, ids=[c[0] for c in KALIBR_ERRORS]
+    ("case", "change", "message"),
+    KALIBR_ERRORS,
+    ids=[(c.values if hasattr(c, "values") else c)[0] for c in KALIBR_ERRORS],
 )
 def test_kalibr_errors(tmp_path, case, change, message):
     path = tmp_path / "camchain.yaml"
@@ -1172,6 +1189,36 @@ def test_radtan_has_no_basalt_form(tmp_path):
         io.save(tmp_path / "x.json", example("radtan"), format="basalt")
 
 
+def test_blank_lines_before_the_opencv_directive(tmp_path):
+    """Issue 17, defect 2: OpenCV's FileStorage reads a file whose %YAML:1.0 follows blank
+    lines; so does unicam. And FileStorage's "key:value" without a space (ORB-SLAM3's
+    "Viewer.PointSize:2") in a file with the directive."""
+    cv2 = pytest.importorskip("cv2")
+    camera = kalibr_single("pinhole", EXAMPLES["pinhole"][0])
+    text = "\n\n  \n%YAML:1.0\n" + camera + "Viewer.PointSize:2\n"
+    path = write(tmp_path / "camchain.yaml", text)
+    storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    assert storage.getNode("Viewer.PointSize").real() == 2
+    assert storage.getNode("cam0").getNode("intrinsics").at(0).real() == 458.654
+    cameras, metadata = io.load(path, with_metadata=True)
+    same(example("pinhole"), cameras)
+    assert metadata.file["Viewer.PointSize"] == 2
+    assert metadata.directive == "%YAML:1.0"
+    # the line numbers of messages still count the blank line and the directive
+    with pytest.raises(io.CalibrationError, match=r"duplicate key 'a'.*line 4, column 1"):
+        io.load(write(tmp_path / "bad.yaml", "\n%YAML:1.0\na: 1\na: 2\n"))
+
+
+def test_deep_nesting_is_a_calibration_error(tmp_path):
+    for name, text in (
+        ("d.yaml", "cam0: " + "[" * 1000 + "]" * 1000),
+        ("d.json", '{"value0": ' + "[" * 100000 + "]" * 100000 + "}"),
+        ("m.yaml", "cam0: " + "{a: " * 1000 + "1" + "}" * 1000),
+    ):
+        with pytest.raises(io.CalibrationError, match="nested too deeply"):
+            io.load(write(tmp_path / name, text))
+
+
 # ------------------------------------------------------------------------------------------------
 # PyYAML is optional
 
@@ -1179,7 +1226,7 @@ def test_radtan_has_no_basalt_form(tmp_path):
 def test_yaml_without_pyyaml(tmp_path, monkeypatch):
     kalibr = write(tmp_path / "camchain.yaml", KALIBR_EUROC_DS)
     monkeypatch.setitem(sys.modules, "yaml", None)  # import yaml now raises ImportError
-    monkeypatch.setattr(io, "_YAML_LOADER", None)
+    monkeypatch.setattr(io._common, "_YAML_LOADER", None)
     with pytest.raises(
         ImportError, match=r"pip install pyyaml \(or pip install \"unicam\[yaml\]\"\)"
     ):

@@ -110,27 +110,53 @@ def test_every_spec_and_example_is_a_registered_model():
 # file formats: the models' FileForm declarations against io's tables and the tests' lists
 
 
-FORMATS = ("basalt", "kalibr", "euroc")
+# each format's key length (the format's names of a model)
+KEY_LENGTH = {"basalt": 1, "kalibr": 2, "euroc": 2, "colmap": 1, "camodocal": 1}
+KEY_LENGTH.update(orbslam3=1, ros=1, nerfstudio=1)
+FORMATS = tuple(KEY_LENGTH)
 
 
 def _declared(format: str) -> list[str]:
     return [m.name for m in MODELS.values() if any(f.format == format for f in m.files)]
 
 
-def test_file_forms_are_well_formed():
-    seen = set()
+def _all_forms():
+    from unicam.io._pending import PENDING
+
     for model in MODELS.values():
-        for form in model.files:
-            assert form.format in FORMATS, (model.name, form.format)
-            assert len(form.key) == (1 if form.format == "basalt" else 2), (model.name, form)
-            assert (form.format, form.key) not in seen, f"{form.key} claimed twice"
-            seen.add((form.format, form.key))
-            if form.to_unicam is None:  # a renaming: exactly the model's parameters
-                names = form.intrinsics + form.distortion or model.param_names
-                assert sorted(names) == sorted(model.param_names), (model.name, form)
+        yield model.name, model.param_names, model.files
+    for name, forms in PENDING.items():
+        if name not in MODELS:
+            yield name, None, forms
 
 
-@pytest.mark.parametrize("format", ["basalt", "kalibr"])
+def test_file_forms_are_well_formed():
+    claimants, seen = {}, set()
+    for name, params, forms in _all_forms():
+        for form in forms:
+            assert form.format in FORMATS, (name, form.format)
+            assert len(form.key) == KEY_LENGTH[form.format], (name, form)
+            assert (name, form.format, form.key) not in seen, f"{form.key} twice in {name}"
+            seen.add((name, form.format, form.key))
+            claimants.setdefault((form.format, form.key), []).append(form)
+            if params is not None and form.to_unicam is None:  # a renaming (and fixed values)
+                names = form.intrinsics + form.distortion or params
+                names = {"fx", "fy", *names} - {"f"} if "f" in names else set(names)
+                assert names | set(form.fixed) >= set(params), (name, form)
+                assert names - set(form.fixed) <= set(params), (name, form)
+    for key, forms in claimants.items():
+        if len(forms) < 2:
+            continue
+        # a key claimed by several models: the same layout, and every claimant but the last
+        # narrowed by fixed values (else the later ones could never be read)
+        layouts = {form.intrinsics + form.distortion for form in forms}
+        assert len(layouts) == 1, (key, layouts)
+        assert all(form.fixed for form in forms[:-1]), key
+
+
+@pytest.mark.parametrize(
+    "format", ["basalt", "kalibr", "colmap", "camodocal", "orbslam3", "ros", "nerfstudio"]
+)
 def test_io_writes_and_reads_every_declared_model(tmp_path, format):
     test_io = _module(ROOT / "tests" / "test_io.py")
     # the tests' own list is written by hand: a model that declares a form it lacks fails

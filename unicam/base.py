@@ -11,7 +11,7 @@ from __future__ import annotations
 import inspect
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import torch
@@ -80,9 +80,10 @@ class FileForm:
     and ``unicam.io`` builds its tables from them (a new model touches no table in io.py).
 
     Attributes:
-        format: the file format, ``"basalt"``, ``"kalibr"`` or ``"euroc"``.
+        format: the file format (a name in ``unicam.io.READS``: ``"basalt"``, ``"kalibr"``,
+            ``"euroc"``, ``"colmap"``, ...).
         key: the format's name of the model: Basalt's ``(camera_type,)``, Kalibr's and
-            EuRoC's ``(camera_model, distortion_model)``.
+            EuRoC's ``(camera_model, distortion_model)``, COLMAP's ``(model,)``, ...
         intrinsics: the values of the format's intrinsics list, in the file's order, by
             unicam's names (``unicam.io`` spells them as the format does: Kalibr's ``fu``
             for ``fx``, ``r1`` for ``p1``, ...). Empty for a format with named values
@@ -93,13 +94,23 @@ class FileForm:
             to a dict of the model's parameters; raises ``ValueError`` for values with no
             equivalent. ``from_unicam`` is its inverse. None for a plain renaming.
         from_unicam: see ``to_unicam``.
+        fixed: names that must hold a given value for this form to describe the camera
+            exactly, by the names above. A name the file lists (ORB-SLAM3's ``k3`` for RadTan)
+            must have that value in the file; a parameter of the model the file lacks
+            (COLMAP's SIMPLE_RADIAL has no ``k2``) is set to it when read and must have it to
+            be written. ``"f"`` in ``intrinsics`` is one focal length for ``fx`` and ``fy``.
 
-    A model may have several forms in one format (all are read); ``save`` writes the first.
+    A model may have several forms in one format (all are read); ``save`` writes the first
+    that holds the camera. Several models may share a key: a file is read as the first, in
+    the registry's order, whose ``fixed`` values it has (COLMAP's PINHOLE is Pinhole, ORB-SLAM3's
+    PinHole with distortion zero is Pinhole, with distortion RadTan).
 
     Example:
         >>> from unicam import KB4
-        >>> tuple((form.format, form.key) for form in KB4.files)
+        >>> tuple((form.format, form.key) for form in KB4.files)[:3]
         (('basalt', ('kb4',)), ('kalibr', ('pinhole', 'equidistant')), ('euroc', ('pinhole', 'equidistant')))
+        >>> [form.key[0] for form in KB4.files if form.format == "colmap"][:2]
+        ['OPENCV_FISHEYE', 'RADIAL_FISHEYE']
     """
 
     format: str
@@ -108,6 +119,7 @@ class FileForm:
     distortion: tuple[str, ...] = ()
     to_unicam: Callable[[dict[str, float]], dict[str, float]] | None = None
     from_unicam: Callable[[dict[str, float]], dict[str, float]] | None = None
+    fixed: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)

@@ -31,7 +31,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from . import __version__
-from .io import FORMATS
+from .io import FORMATS, TITLES
 from .models import MODELS, get_model
 
 __all__ = ["DEFAULT_MAX_FOV", "main", "parse_size"]
@@ -44,13 +44,6 @@ DEFAULT_MAX_FOV = 90.0
 
 # cv2.remap refuses maps with a side of SHRT_MAX or more.
 _MAX_SIDE = 32767
-
-_FORMAT_NAMES = {
-    "basalt": "Basalt calibration JSON",
-    "kalibr": "Kalibr camchain YAML",
-    "euroc": "EuRoC sensor.yaml",
-    "unicam": "unicam JSON",
-}
 
 
 class CommandError(Exception):
@@ -256,28 +249,40 @@ def _rectification(camera: Any, args: argparse.Namespace, out: Any) -> tuple[Any
 # the commands
 
 
-def _info(args: argparse.Namespace, out: Any) -> None:
-    files = [(path, *_load(path)) for path in args.calib]  # all or nothing
-    for number, (path, cameras, metadata) in enumerate(files):
+def _info(args: argparse.Namespace, out: Any) -> int:
+    """Report every file given; a file that cannot be read gets its one error line (on stderr)
+    and the others are still reported; the status is 2 if any failed."""
+    failed = 0
+    for number, path in enumerate(args.calib):
+        try:
+            cameras, metadata = _load(path)
+        except (CommandError, ValueError, ImportError, OSError) as error:
+            out.flush()
+            print(f"unicam: error: {_one_line(error)}", file=sys.stderr, flush=True)
+            failed += 1
+            continue
         if number:
             print(file=out)
-        count = f"{len(cameras)} camera{'s' if len(cameras) != 1 else ''}"
-        print(f"{path}: {_FORMAT_NAMES[metadata.format]} ({metadata.format}), {count}", file=out)
-        if metadata.file:
-            print(f"  other fields: {_other_fields(metadata.file)}", file=out)
-        for index, camera in enumerate(cameras):
-            print(
-                f"cam{index}: {type(camera).__name__} ({camera.name}), {_size_text(camera.size)}",
-                file=out,
-            )
-            width = max(len(name) for name in camera.param_names)
-            for name, value in zip(
-                camera.param_names, camera.params.double().tolist(), strict=True
-            ):
-                print(f"  {name:<{width}}  {value!r}", file=out)
-            print(f"  field of view: {_fov_text(camera)}", file=out)
-            if metadata.cameras and metadata.cameras[index]:
-                print(f"  other fields: {_other_fields(metadata.cameras[index])}", file=out)
+        _report(path, cameras, metadata, out)
+    return 2 if failed else 0
+
+
+def _report(path: str, cameras: list, metadata: Any, out: Any) -> None:
+    count = f"{len(cameras)} camera{'s' if len(cameras) != 1 else ''}"
+    print(f"{path}: {TITLES[metadata.format]} ({metadata.format}), {count}", file=out)
+    if metadata.file:
+        print(f"  other fields: {_other_fields(metadata.file)}", file=out)
+    for index, camera in enumerate(cameras):
+        print(
+            f"cam{index}: {type(camera).__name__} ({camera.name}), {_size_text(camera.size)}",
+            file=out,
+        )
+        width = max(len(name) for name in camera.param_names)
+        for name, value in zip(camera.param_names, camera.params.double().tolist(), strict=True):
+            print(f"  {name:<{width}}  {value!r}", file=out)
+        print(f"  field of view: {_fov_text(camera)}", file=out)
+        if metadata.cameras and metadata.cameras[index]:
+            print(f"  other fields: {_other_fields(metadata.cameras[index])}", file=out)
 
 
 def _convert(args: argparse.Namespace, out: Any) -> None:
@@ -329,7 +334,7 @@ def _convert(args: argparse.Namespace, out: Any) -> None:
     except OSError as error:
         raise CommandError(f"cannot write {args.output}: {error.strerror or error}") from None
     count = f"{len(results)} camera{'s' if len(results) != 1 else ''}"
-    print(f"wrote {args.output}: {_FORMAT_NAMES[args.format]}, {count}", file=out)
+    print(f"wrote {args.output}: {TITLES[args.format]}, {count}", file=out)
     fields = list(
         dict.fromkeys([*metadata.file, *(k for entry in metadata.cameras for k in entry)])
     )
@@ -708,7 +713,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = sys.stdout
     try:
         args = _parser().parse_args(argv)
-        args.run(args, out)
+        status = args.run(args, out)
     except BrokenPipeError:  # unicam info ... | head: the reader left; say nothing more
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 1
@@ -719,4 +724,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # library's checks of its arguments; ImportError: PyYAML for a YAML file.
         print(f"unicam: error: {_one_line(error)}", file=sys.stderr)
         return 2
-    return 0
+    except RecursionError:  # a library check on something nested too deeply for Python
+        print("unicam: error: input nested too deeply to be read", file=sys.stderr)
+        return 2
+    return status or 0

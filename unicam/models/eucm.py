@@ -43,6 +43,7 @@ class EUCM(CameraModel):
     files = (
         FileForm("basalt", ("eucm",)),
         FileForm("kalibr", ("eucm", "none"), ("alpha", "beta", "fx", "fy", "cx", "cy")),
+        FileForm("colmap", ("EUCM",), ("fx", "fy", "cx", "cy", "alpha", "beta")),
     )
     special_cases = (
         SpecialCase("ucm", {"beta": 1.0}),

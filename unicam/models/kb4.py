@@ -203,6 +203,46 @@ class KB4(CameraModel):
         FileForm(
             "euroc", ("pinhole", "equidistant"), ("fx", "fy", "cx", "cy"), ("k1", "k2", "k3", "k4")
         ),
+        FileForm("colmap", ("OPENCV_FISHEYE",), ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")),
+        FileForm(
+            "colmap",
+            ("RADIAL_FISHEYE",),
+            ("f", "cx", "cy", "k1", "k2"),
+            fixed={"k3": 0.0, "k4": 0.0},
+        ),
+        FileForm(
+            "colmap",
+            ("SIMPLE_RADIAL_FISHEYE",),
+            ("f", "cx", "cy", "k1"),
+            fixed={"k2": 0.0, "k3": 0.0, "k4": 0.0},
+        ),
+        # COLMAP's equidistant fisheye without distortion terms
+        FileForm(
+            "colmap",
+            ("FISHEYE",),
+            ("fx", "fy", "cx", "cy"),
+            fixed=dict.fromkeys(("k1", "k2", "k3", "k4"), 0.0),
+        ),
+        FileForm(
+            "colmap",
+            ("SIMPLE_FISHEYE",),
+            ("f", "cx", "cy"),
+            fixed=dict.fromkeys(("k1", "k2", "k3", "k4"), 0.0),
+        ),
+        # camodocal's projection_parameters k2..k5, mu, mv, u0, v0 (its k2 is KB4's k1)
+        FileForm(
+            "camodocal", ("KANNALA_BRANDT",), ("k1", "k2", "k3", "k4", "fx", "fy", "cx", "cy")
+        ),
+        FileForm(
+            "orbslam3", ("KannalaBrandt8",), ("fx", "fy", "cx", "cy"), ("k1", "k2", "k3", "k4")
+        ),
+        FileForm("ros", ("equidistant",), ("fx", "fy", "cx", "cy"), ("k1", "k2", "k3", "k4")),
+        FileForm(
+            "nerfstudio",
+            ("OPENCV_FISHEYE",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "k3", "k4"),
+        ),
     )
     _iterations = 7
 

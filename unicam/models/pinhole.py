@@ -38,6 +38,38 @@ class Pinhole(CameraModel):
     files = (
         FileForm("basalt", ("pinhole",)),
         FileForm("kalibr", ("pinhole", "none"), ("fx", "fy", "cx", "cy")),
+        FileForm("colmap", ("PINHOLE",), ("fx", "fy", "cx", "cy")),
+        FileForm("colmap", ("SIMPLE_PINHOLE",), ("f", "cx", "cy")),
+        # the formats whose pinhole carries distortion terms: Pinhole where they are zero
+        FileForm(
+            "camodocal",
+            ("PINHOLE",),
+            ("k1", "k2", "p1", "p2", "fx", "fy", "cx", "cy"),
+            fixed=dict.fromkeys(("k1", "k2", "p1", "p2"), 0.0),
+        ),
+        FileForm(
+            "orbslam3",
+            ("PinHole",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed=dict.fromkeys(("k1", "k2", "p1", "p2", "k3"), 0.0),
+        ),
+        FileForm("orbslam3", ("Rectified",), ("fx", "fy", "cx", "cy")),
+        FileForm(
+            "ros",
+            ("plumb_bob",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed=dict.fromkeys(("k1", "k2", "p1", "p2", "k3"), 0.0),
+        ),
+        FileForm("nerfstudio", ("PINHOLE",), ("fx", "fy", "cx", "cy")),
+        FileForm(
+            "nerfstudio",
+            ("OPENCV",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed=dict.fromkeys(("k1", "k2", "p1", "p2", "k3"), 0.0),
+        ),
     )
 
     @classmethod

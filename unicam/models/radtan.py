@@ -296,6 +296,39 @@ class RadTan(CameraModel):
             ("fx", "fy", "cx", "cy"),
             ("k1", "k2", "p1", "p2"),
         ),
+        FileForm("colmap", ("OPENCV",), ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")),
+        FileForm(
+            "colmap", ("RADIAL",), ("f", "cx", "cy", "k1", "k2"), fixed={"p1": 0.0, "p2": 0.0}
+        ),
+        FileForm(
+            "colmap",
+            ("SIMPLE_RADIAL",),
+            ("f", "cx", "cy", "k1"),
+            fixed={"k2": 0.0, "p1": 0.0, "p2": 0.0},
+        ),
+        FileForm("camodocal", ("PINHOLE",), ("k1", "k2", "p1", "p2", "fx", "fy", "cx", "cy")),
+        # OpenCV's five coefficients: RadTan where k3 is zero (the OpenCV model otherwise)
+        FileForm(
+            "orbslam3",
+            ("PinHole",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed={"k3": 0.0},
+        ),
+        FileForm(
+            "ros",
+            ("plumb_bob",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed={"k3": 0.0},
+        ),
+        FileForm(
+            "nerfstudio",
+            ("OPENCV",),
+            ("fx", "fy", "cx", "cy"),
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed={"k3": 0.0},
+        ),
     )
     special_cases = (SpecialCase("pinhole", {"k1": 0.0, "k2": 0.0, "p1": 0.0, "p2": 0.0}),)
     _radial_iterations = 10

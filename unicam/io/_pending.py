@@ -1,0 +1,87 @@
+"""PENDING: the file forms of the models that are being added on their own branch (issue 17).
+
+Each entry is what the model's class will declare in ``files`` (its ``FileForm`` per format).
+Until a model is registered (``unicam.MODELS``), a file that needs it is refused by the model's
+name ("needs unicam model 'mei', not available"); once it is, these forms are used as they are.
+When the models merge, move each model's tuple into its class (``files = (...)``) and delete
+its entry here; ``tests/conftest.py``'s ``needs_model`` gate goes with the last one.
+
+The forms of a key shared with a registered model come after the registered one (the
+narrower, whose ``fixed`` values a file must have): ORB-SLAM3's PinHole with ``k3`` 0 is
+RadTan, with any other ``k3`` the OpenCV model.
+"""
+
+from __future__ import annotations
+
+from ..base import FileForm
+
+_ZERO = 0.0
+_FOCAL = ("fx", "fy", "cx", "cy")
+
+PENDING: dict[str, tuple[FileForm, ...]] = {
+    # Mei: fx, fy, cx, cy, xi, k1, k2, p1, p2 (UCM in xi form, radtan on the normalised plane)
+    "mei": (
+        # Kalibr omni: intrinsics [xi, gamma1, gamma2, u0, v0] = (xi, fx, fy, cx, cy)
+        FileForm("kalibr", ("omni", "radtan"), ("xi", *_FOCAL), ("k1", "k2", "p1", "p2")),
+        FileForm("camodocal", ("MEI",), ("xi", "k1", "k2", "p1", "p2", *_FOCAL)),
+    ),
+    # OpenCV's full model: fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4
+    "opencv": (
+        FileForm(
+            "colmap",
+            ("FULL_OPENCV",),
+            (*_FOCAL, "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
+            fixed={"s1": _ZERO, "s2": _ZERO, "s3": _ZERO, "s4": _ZERO},
+        ),
+        FileForm(
+            "ros",
+            ("rational_polynomial",),
+            _FOCAL,
+            ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
+            fixed={"s1": _ZERO, "s2": _ZERO, "s3": _ZERO, "s4": _ZERO},
+        ),
+        FileForm(
+            "ros",
+            ("plumb_bob",),
+            _FOCAL,
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed={n: _ZERO for n in ("k4", "k5", "k6", "s1", "s2", "s3", "s4")},
+        ),
+        FileForm(
+            "orbslam3",
+            ("PinHole",),
+            _FOCAL,
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed={n: _ZERO for n in ("k4", "k5", "k6", "s1", "s2", "s3", "s4")},
+        ),
+        FileForm(
+            "nerfstudio",
+            ("OPENCV",),
+            _FOCAL,
+            ("k1", "k2", "p1", "p2", "k3"),
+            fixed={n: _ZERO for n in ("k4", "k5", "k6", "s1", "s2", "s3", "s4")},
+        ),
+    ),
+    # FOV (Devernay-Faugeras): fx, fy, cx, cy, w
+    "fov": (
+        FileForm("colmap", ("FOV",), (*_FOCAL, "w")),
+        FileForm("kalibr", ("pinhole", "fov"), _FOCAL, ("w",)),
+        FileForm("basalt", ("fov",), (*_FOCAL, "w")),
+    ),
+    # fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1 (COLMAP's order)
+    "thin_prism_fisheye": (
+        FileForm(
+            "colmap",
+            ("THIN_PRISM_FISHEYE",),
+            (*_FOCAL, "k1", "k2", "p1", "p2", "k3", "k4", "sx1", "sy1"),
+        ),
+    ),
+    # fx, fy, cx, cy, k0..k5, p0, p1, s0..s3 (COLMAP's order)
+    "rad_tan_thin_prism_fisheye": (
+        FileForm(
+            "colmap",
+            ("RAD_TAN_THIN_PRISM_FISHEYE",),
+            (*_FOCAL, *(f"k{i}" for i in range(6)), "p0", "p1", "s0", "s1", "s2", "s3"),
+        ),
+    ),
+}
