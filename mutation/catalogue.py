@@ -76,7 +76,14 @@ TESTS: dict[str, tuple[str, ...]] = {
     ),
     "unicam/rectify.py": ("unicam/rectify.py", "tests/test_rectify.py", "tests/test_oracles.py"),
     "unicam/convert.py": ("unicam/convert.py", "tests/test_oracles.py", "tests/test_convert.py"),
-    "unicam/io.py": ("unicam/io.py", "tests/test_io.py", "tests/test_edges.py"),
+    **{
+        f"unicam/io/{name}.py": (f"unicam/io/{name}.py", "tests/test_io.py", "tests/test_edges.py")
+        for name in ("__init__", "_common", "basalt", "kalibr", "euroc", "unicam")
+    },
+    **{
+        f"unicam/io/{name}.py": (f"unicam/io/{name}.py", "tests/test_io_formats.py")
+        for name in ("colmap", "camodocal", "orbslam3", "ros", "nerfstudio")
+    },
     "unicam/cli.py": ("unicam/cli.py", "tests/test_edges.py", "tests/test_cli.py"),
     "unicam/warp.py": ("unicam/warp.py", "tests/test_oracles.py", "tests/test_warp.py"),
     "unicam/solver.py": ("unicam/solver.py", *_MODEL_TESTS),
@@ -567,7 +574,7 @@ MUTATIONS: list[Mutation] = [
     ),
     M(
         "io-build-unchecked",
-        "unicam/io.py",
+        "unicam/io/_common.py",
         "cameras.append(camera.model.from_params(params, camera.size))",
         "cameras.append(camera.model.from_params(params, camera.size, check=False))",
         "a file with parameters out of bounds loads",
@@ -575,7 +582,7 @@ MUTATIONS: list[Mutation] = [
     ),
     M(
         "io-kalibr-drops-camera-metadata",
-        "unicam/io.py",
+        "unicam/io/kalibr.py",
         '                "a Kalibr camchain",\n            )\n            entry.update(metadata.cameras[index])',
         '                "a Kalibr camchain",\n            )',
         "the Kalibr writer drops each camera's own fields",
@@ -583,7 +590,7 @@ MUTATIONS: list[Mutation] = [
     ),
     M(
         "io-size-zero",
-        "unicam/io.py",
+        "unicam/io/_common.py",
         "if isinstance(item, bool) or not isinstance(item, int) or item <= 0:",
         "if isinstance(item, bool) or not isinstance(item, int) or item < 0:",
         "a resolution of 0 pixels passes the reader's check",
@@ -591,11 +598,71 @@ MUTATIONS: list[Mutation] = [
     ),
     M(
         "io-basalt-writer-order",
-        "unicam/io.py",
+        "unicam/io/basalt.py",
         '    value0["intrinsics"] = intrinsics\n    value0["resolution"] = resolution',
         '    value0["resolution"] = resolution\n    value0["intrinsics"] = intrinsics',
         "Basalt files written with the fields in another order than Basalt's",
         first=("tests/test_io.py::test_basalt_file_saved_again_is_identical",),
+    ),
+    M(
+        "io-detect-order",
+        "unicam/io/__init__.py",
+        "    ros.FORMAT,\n    euroc.FORMAT,",
+        "    euroc.FORMAT,\n    ros.FORMAT,",
+        "formats detected in another order: a ROS camera_info with a camera_model key is EuRoC",
+        first=("tests/test_io_formats.py::test_detection_says_what_it_saw",),
+    ),
+    M(
+        "io-euroc-explains-nothing",
+        "unicam/io/euroc.py",
+        "    read=_read_euroc,\n    explain=True,",
+        "    read=_read_euroc,",
+        "a file taken for EuRoC by its camera_model key does not say so",
+        first=("tests/test_io_formats.py::test_detection_says_what_it_saw",),
+    ),
+    M(
+        "io-unicam-version",
+        "unicam/io/unicam.py",
+        "    if version != _UNICAM_VERSION:",
+        "    if version < _UNICAM_VERSION:",
+        "a unicam file of a newer version is read as this one",
+    ),
+    M(
+        "io-colmap-centre",
+        "unicam/io/colmap.py",
+        "_CENTRE = 0.5  # COLMAP's pixel centre offset",
+        "_CENTRE = 0.0  # COLMAP's pixel centre offset",
+        "COLMAP's principal point read without the half-pixel shift",
+        first=("tests/test_io_formats.py::test_colmap_round_trip_and_refusals",),
+    ),
+    M(
+        "io-camodocal-kb-layout",
+        "unicam/io/camodocal.py",
+        '("projection_parameters", ("k2", "k3", "k4", "k5", "mu", "mv", "u0", "v0")),',
+        '("projection_parameters", ("k2", "k3", "k4", "k5", "mv", "mu", "u0", "v0")),',
+        "camodocal's Kannala-Brandt mu and mv swapped",
+    ),
+    M(
+        "io-orbslam3-k3-ignored",
+        "unicam/io/orbslam3.py",
+        "                values[name] = _OPTIONAL[name]\n                continue\n            values[name] = reader.number(",
+        '                values[name] = _OPTIONAL[name]\n                continue\n            values[name] = 0.0 if name == "k3" else reader.number(',
+        "ORB-SLAM3's k3 read as zero: a rational camera loads as RadTan",
+    ),
+    M(
+        "io-ros-cy-index",
+        "unicam/io/ros.py",
+        "(k[0], k[4], k[2], k[5])",
+        "(k[0], k[4], k[2], k[4])",
+        "ROS's cy read from fy's place in K",
+    ),
+    M(
+        "io-nerfstudio-centre",
+        "unicam/io/nerfstudio.py",
+        "_CENTRE = 0.5",
+        "_CENTRE = 0.0",
+        "nerfstudio's principal point read without the half-pixel shift",
+        first=("tests/test_io_formats.py::test_nerfstudio_global_and_per_frame",),
     ),
     # -- cli ---------------------------------------------------------------------------------------
     M(

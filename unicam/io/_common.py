@@ -679,7 +679,16 @@ def _dump_opencv_yaml(document: Any, directive: str | None = None) -> str:
     def matrix(dumper, data):
         return dumper.represent_mapping("tag:yaml.org,2002:opencv-matrix", dict(data))
 
+    def mapping(dumper, data):  # always a block: "Camera1.fx: 458.654" on its own line
+        return dumper.represent_mapping("tag:yaml.org,2002:map", data, flow_style=False)
+
+    def sequence(dumper, data):  # a list of numbers (a matrix row) inline, as Kalibr writes
+        flat = not any(isinstance(item, list | dict) for item in data)
+        return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flat)
+
     Dumper.add_representer(Matrix, matrix)
+    Dumper.add_representer(dict, mapping)
+    Dumper.add_representer(list, sequence)
 
     def tagged(value: Any) -> Any:
         if isinstance(value, dict):
