@@ -249,6 +249,38 @@ def test_basalt_file_saved_again_is_identical(tmp_path, name):
     assert written == source.read_text() + "\n"
 
 
+UPSTREAM = sorted((DATA / "upstream").glob("*.json"))
+
+
+@pytest.mark.parametrize("source", UPSTREAM, ids=[p.name for p in UPSTREAM])
+def test_upstream_basalt_file_saved_again_has_the_same_values(tmp_path, source):
+    """Issue 17, defect 4: what holds on Basalt's own files. The same document (fields, order,
+    every value the same double); text lines differ only by another text of the same number or
+    by indentation."""
+    cams, meta = io.load(source, with_metadata=True)
+    io.save(tmp_path / source.name, cams, metadata=meta)
+    written = (tmp_path / source.name).read_text()
+    mine, theirs = json.loads(written), json.loads(source.read_text())
+    assert mine == theirs
+    assert json.dumps(mine) == json.dumps(theirs)  # the key order too
+    if source.name != "euroc_ds_calib.json":  # others have lists on one line, by hand
+        return
+    a, b = source.read_text().splitlines(), written.splitlines()
+    assert len(a) == len(b)
+    changed = 0
+    for old, new in zip(a, b, strict=True):
+        if old == new:
+            continue
+        changed += 1
+        left, right = old.strip().rstrip(","), new.strip().rstrip(",")
+        if left == right:  # indentation only
+            continue
+        key_a, _, value_a = left.rpartition(" ")
+        key_b, _, value_b = right.rpartition(" ")
+        assert key_a == key_b and float(value_a) == float(value_b), (old, new)
+    assert (changed, len(a)) == (61, 229)  # the issue's count, as docs/calibration-files.md says
+
+
 def test_basalt_metadata_is_everything_but_the_cameras():
     cams, meta = io.load(DATA / "euroc_ds_calib.json", with_metadata=True)
     raw = json.loads((DATA / "euroc_ds_calib.json").read_text())["value0"]
