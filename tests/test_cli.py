@@ -197,6 +197,54 @@ def test_deep_nesting_is_one_line_and_exit_2(tmp_path):
 # convert
 
 
+# one real file of each format unicam reads (tests/data; the COLMAP one and the constructed
+# nerfstudio one hold two or three cameras)
+SOURCES = {
+    "basalt": BASALT / "euroc_eucm_calib.json",
+    "kalibr": DATA / "kalibr" / "open_vins__config__tum_vi__kalibr_imucam_chain.yaml",
+    "euroc": None,  # written by the test below (EuRoC's sensor.yaml)
+    "colmap": DATA / "colmap" / "colmap__doc__format.rst__cameras.txt",
+    "camodocal": DATA / "camodocal" / "VINS-Mono__config__euroc__euroc_config.yaml",
+    "orbslam3": DATA / "orbslam3" / "ORB_SLAM3__Examples__Stereo__TUM-VI.yaml",
+    "ros": DATA / "ros" / "rovio__cfg__p22021_equidist.yaml",
+    "nerfstudio": DATA / "nerfstudio" / "constructed_nerfstudio_docs_per_frame.json",
+}
+
+
+@pytest.mark.parametrize("source", [s for s in SOURCES if SOURCES[s] is not None])
+def test_convert_any_readable_format_to_any_writable_one(capsys, tmp_path, source):
+    """convert without --to: the cameras as they are, in another format; a target that cannot
+    hold a camera (DS in COLMAP, two cameras in a ROS camera_info) is refused by name."""
+    path = SOURCES[source]
+    cameras = io.load(path)
+    cameras = cameras if isinstance(cameras, list) else [cameras]
+    status, out, err = cli(capsys, "info", path)
+    assert status == 0 and f"({source}), {len(cameras)} camera" in out
+    for target in io.FORMATS:
+        out_path = tmp_path / f"out.{target}"
+        status, out, err = cli(capsys, "convert", path, "-o", out_path, "--format", target)
+        if status == 0:
+            back = io.load(out_path)
+            back = back if isinstance(back, list) else [back]
+            assert [type(c) for c in back] == [type(c) for c in cameras]
+            for a, b in zip(cameras, back, strict=True):
+                assert torch.equal(a.params, b.params) and a.size == b.size, (source, target)
+            assert f"wrote {out_path}: {io.TITLES[target]}" in out
+        else:
+            assert_one_line_error(
+                status, err, f"cannot write the cameras of {path} as --format {target}: "
+            )
+            assert re.search(
+                r"cannot hold|no camera_type|holds? one camera|one Camera.type|one camera_model",
+                err,
+            )
+            assert not out_path.exists()
+    # rectify takes any of them too
+    status, out, err = cli(capsys, "rectify", path, "-o", tmp_path / "maps.npz", "--fov", "80")
+    assert status == 0, err
+    assert np.load(tmp_path / "maps.npz")["map_x"].shape == tuple(reversed(cameras[0].size))
+
+
 def test_convert_a_basalt_file_with_a_fit(tmp_path):
     out = tmp_path / "eucm_calib.json"
     result = run(
@@ -421,7 +469,10 @@ ERRORS = [
     ("info {text.txt}", r"text\.txt: expected a calibration"),
     ("info {binary.json}", r"binary\.json: not a text file"),
     ("info --json {bad.json}", r"unrecognized arguments: --json"),
-    ("convert {nosize.json} -o {out}", r"required: --to"),
+    (
+        "convert {nosize.json} -o {out} --format kalibr",
+        r"cannot write the cameras of .*nosize\.json as --format kalibr: camera 0 has no image size",
+    ),
     ("convert {nosize.json} --to ds", r"required: -o/--output"),
     (
         "convert {nosize.json} --to sphere -o {out}",

@@ -3,14 +3,14 @@
 ::
 
     unicam info CALIB [CALIB ...]
-    unicam convert CALIB --to MODEL -o OUT [--format unicam|basalt|kalibr] [--step N] [--max-angle DEG]
+    unicam convert CALIB [--to MODEL] -o OUT [--format FORMAT] [--step N] [--max-angle DEG]
     unicam rectify CALIB -o MAPS.npz [--fov DEG | --balance B] [--size WxH] [--camera I]
     unicam undistort CALIB IMAGE -o OUT [--fov DEG | --balance B] [--size WxH] [--camera I]
-    unicam calibrate FRAMES --model MODEL --out OUT [--format unicam|basalt|kalibr] [...]
+    unicam calibrate FRAMES --model MODEL --out OUT [--format FORMAT] [...]
 
 Installed as the ``unicam`` console script; ``python -m unicam`` is the same. ``CALIB`` is any
-file ``unicam.io.load`` reads (Basalt JSON, Kalibr camchain, EuRoC sensor.yaml, unicam JSON),
-told apart by content. The exit status is 0 on success and 2 on bad arguments or a file that
+file ``unicam.io.load`` reads (``unicam.io.READS``), told apart by content; ``FORMAT`` any that
+``unicam.io.save`` writes (``unicam.io.FORMATS``). The exit status is 0 on success and 2 on bad arguments or a file that
 cannot be used, which print one line ``unicam: error: ...`` on stderr and no traceback.
 
 This module imports only the standard library and unicam at import time; numpy is imported
@@ -293,9 +293,9 @@ def _convert(args: argparse.Namespace, out: Any) -> None:
 
     _check_output(args.output)
     cameras, metadata = _load(args.calib)
-    model = get_model(args.to)
+    model = get_model(args.to) if args.to is not None else None
     for index, camera in enumerate(cameras):
-        if camera.size is None and embed(camera, model) is None:
+        if model is not None and camera.size is None and embed(camera, model) is None:
             raise CommandError(
                 f"cam{index} of {args.calib} has no image size, which a fit to "
                 f"{model.__name__} needs (no exact conversion exists)"
@@ -303,19 +303,22 @@ def _convert(args: argparse.Namespace, out: Any) -> None:
     keep = metadata.format == args.format
     kept = metadata if keep else None
     # Refuse what cannot be written before fitting (a fit takes seconds): the same save, with
-    # neutral cameras of the target model, into the null device.
-    neutral = torch.tensor([1.0, 1.0, 0.0, 0.0, *model.default_extra()], dtype=torch.float64)
+    # neutral cameras of the target model (or the cameras themselves), into the null device.
+    if model is not None:
+        neutral = torch.tensor([1.0, 1.0, 0.0, 0.0, *model.default_extra()], dtype=torch.float64)
+        targets = [model.from_params(neutral, camera.size) for camera in cameras]
+    else:
+        targets = cameras
     try:
-        io.save(
-            os.devnull,
-            [model.from_params(neutral, camera.size) for camera in cameras],
-            args.format,
-            metadata=kept,
-        )
+        io.save(os.devnull, targets, args.format, metadata=kept)
     except ValueError as error:
-        raise CommandError(
-            f"cannot write {model.__name__} cameras as --format {args.format}: {error}"
-        ) from None
+        what = f"{model.__name__} cameras" if model is not None else f"the cameras of {args.calib}"
+        raise CommandError(f"cannot write {what} as --format {args.format}: {error}") from None
+    if model is None:
+        results = cameras
+        for index, camera in enumerate(cameras):
+            print(f"cam{index}: {type(camera).__name__}, as it is", file=out)
+        return _written(args, io, results, metadata, keep, out)
     options = {"step": args.step, "max_angle": args.max_angle}
     results = []
     for index, camera in enumerate(cameras):
@@ -329,6 +332,13 @@ def _convert(args: argparse.Namespace, out: Any) -> None:
         )
         print(f"  {model.__name__}: {_params_text(result)}", file=out, flush=True)
         results.append(result)
+    _written(args, io, results, metadata, keep, out)
+
+
+def _written(
+    args: argparse.Namespace, io: Any, results: list, metadata: Any, keep: bool, out: Any
+) -> None:
+    kept = metadata if keep else None
     try:
         io.save(args.output, results, args.format, metadata=kept)
     except OSError as error:
@@ -532,8 +542,9 @@ def _parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="unicam",
         description="Inspect, convert and rectify camera calibration files (Basalt JSON, "
-        "Kalibr camchain YAML, EuRoC sensor.yaml, unicam JSON; the format is detected from "
-        "the content), and calibrate a camera from a video.",
+        "Kalibr camchain YAML, EuRoC sensor.yaml, COLMAP cameras.txt/.bin, camodocal (VINS), "
+        "ORB-SLAM3 settings, ROS camera_info, nerfstudio transforms.json, unicam JSON; the "
+        "format is detected from the content), and calibrate a camera from a video.",
         epilog="Exit status: 0 on success, 2 on bad arguments or a file that cannot be used.",
     )
     parser.add_argument("--version", action="version", version=f"unicam {__version__}")
@@ -551,8 +562,10 @@ def _parser() -> argparse.ArgumentParser:
     models = sorted(MODELS)
     convert = commands.add_parser(
         "convert",
-        help="convert the cameras of a file to another model",
-        description="Convert every camera of CALIB to MODEL: exactly where an identity exists "
+        help="convert the cameras of a file to another model or another format",
+        description="Write the cameras of CALIB (any format unicam reads) as --format (any "
+        "format unicam writes), refusing by name a camera the format cannot hold; with --to, "
+        "convert every camera to MODEL first: exactly where an identity exists "
         "(Pinhole into UCM, UCM into EUCM or DS, ...), otherwise by a least-squares fit over a "
         "pixel grid, printing the fit report (RMS and max reprojection error, coverage, mapping "
         "error). The file's other fields (extrinsics, IMU, ...) are kept when --format is the "
@@ -561,18 +574,18 @@ def _parser() -> argparse.ArgumentParser:
     convert.add_argument("calib", metavar="CALIB", help="calibration file")
     convert.add_argument(
         "--to",
-        required=True,
         type=str.lower,
         choices=models,
         metavar="MODEL",
-        help=f"the target model: {', '.join(models)}",
+        help=f"the target model: {', '.join(models)} (default: each camera's own model, "
+        "written as it is: a change of format only)",
     )
     convert.add_argument("-o", "--output", required=True, metavar="OUT", help="file to write")
     convert.add_argument(
         "--format",
         choices=FORMATS,
         default="unicam",
-        help="format of OUT (default: unicam)",
+        help=f"format of OUT: {', '.join(FORMATS)} (default: unicam)",
     )
     convert.add_argument(
         "--step",
