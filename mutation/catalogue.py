@@ -85,6 +85,7 @@ TESTS: dict[str, tuple[str, ...]] = {
         for name in ("colmap", "camodocal", "orbslam3", "ros", "nerfstudio")
     },
     "unicam/cli.py": ("unicam/cli.py", "tests/test_edges.py", "tests/test_cli.py"),
+    "unicam/interop.py": ("unicam/interop.py", "tests/test_interop.py"),
     "unicam/warp.py": ("unicam/warp.py", "tests/test_oracles.py", "tests/test_warp.py"),
     "unicam/solver.py": ("unicam/solver.py", *_MODEL_TESTS),
     "unicam/functional.py": ("unicam/functional.py", "tests/test_learn.py"),
@@ -663,6 +664,14 @@ MUTATIONS: list[Mutation] = [
         "_CENTRE = 0.0",
         "nerfstudio's principal point read without the half-pixel shift",
         first=("tests/test_io_formats.py::test_nerfstudio_global_and_per_frame",),
+    ),
+    M(
+        "interop-kb-order",
+        "unicam/interop.py",
+        '"kb4": ("KannalaBrandtK3", ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"), ()),',
+        '"kb4": ("KannalaBrandtK3", ("fx", "fy", "cx", "cy", "k2", "k1", "k3", "k4"), ()),',
+        "KB4's k1 and k2 swapped on the way to kornia",
+        first=("tests/test_interop.py::test_kb4_projects_as_kornia_kannala_brandt",),
     ),
     # -- cli ---------------------------------------------------------------------------------------
     M(

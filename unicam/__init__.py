@@ -11,7 +11,7 @@ Example:
 """
 
 # The submodules, so that `import unicam` is enough for unicam.io.load, unicam.rectify, ...
-from . import convert, functional, geometry, io, learn, rectify, solver, synthetic, warp
+from . import convert, functional, geometry, interop, io, learn, rectify, solver, synthetic, warp
 from .base import Bound, CameraModel, FileForm, SpecialCase
 from .models import (
     DS,
@@ -46,6 +46,7 @@ __all__ = [
     "convert",
     "functional",
     "geometry",
+    "interop",
     "io",
     "learn",
     "rectify",
