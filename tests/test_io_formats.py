@@ -504,7 +504,7 @@ def test_colmap_round_trip_and_refusals(tmp_path):
     for bad, message in (
         (
             "1 SIMPLE_DIVISION 640 480 500 320 240 -0.2\n",
-            "'SIMPLE_DIVISION' is COLMAP's, but no unicam model is it exactly",
+            "'SIMPLE_DIVISION' is COLMAP's the division model, which no unicam model is; unicam reads PINHOLE",
         ),
         (
             "1 PINHOLE 640 480 500 500 320\n",
@@ -513,6 +513,7 @@ def test_colmap_round_trip_and_refusals(tmp_path):
         ("1 PINHOLE 640 480 500 500 320 x\n", r"line 1.params\[3\]: expected a number, got 'x'"),
         ("1 PINHOLE 640 480 500 500 320 nan\n", r"line 1.params\[3\]: expected a finite number"),
         ("1 PINHOLE 0 480 500 500 320 240\n", "positive width and height"),
+        ("1 EQUIRECTANGULAR 2048 1024 2048 1024\n", "'EQUIRECTANGULAR' is COLMAP's a panorama"),
         ("1 PINHOLE 640 480 -500 500 320 240\n", "fx must be > 0"),
         ("# only comments\n", None),
     ):

@@ -209,3 +209,21 @@ def test_special_cases_are_well_formed_and_embed_both_ways():
             up = embed(_example(special), general)
             assert up is not None and embed(up, special).allclose(_example(special))
     assert set(EMBEDDINGS) == pairs
+
+
+def test_every_format_and_file_model_is_in_the_docs_table():
+    """docs/calibration-files.md's table names every format and every name a format has for a
+    camera (the models' forms and the pending table's)."""
+    from unicam.io._common import _table
+
+    text = (ROOT / "docs" / "calibration-files.md").read_text()
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
+    for format in io.READS:
+        assert f'`"{format}"`' in text, f"format {format!r} missing from the first table"
+    for format in KEY_LENGTH:
+        for key in _table(format):
+            spelled = " + ".join(f"`{part}`" for part in key)
+            named = [row for row in rows if row.split("|")[1].strip().startswith(format[:6])]
+            assert any(
+                spelled in row or all(f"`{part}`" in row for part in key) for row in named
+            ), f"{format} {key} missing from docs/calibration-files.md's table"
