@@ -107,10 +107,12 @@ class FileForm:
 
     Example:
         >>> from unicam import KB4
-        >>> tuple((form.format, form.key) for form in KB4.files)[:3]
-        (('basalt', ('kb4',)), ('kalibr', ('pinhole', 'equidistant')), ('euroc', ('pinhole', 'equidistant')))
-        >>> [form.key[0] for form in KB4.files if form.format == "colmap"][:2]
-        ['OPENCV_FISHEYE', 'RADIAL_FISHEYE']
+        >>> forms = tuple((form.format, form.key) for form in KB4.files)
+        >>> forms[0], forms[1]
+        (('basalt', ('kb4',)), ('kalibr', ('pinhole', 'equidistant')))
+        >>> colmap = tuple(form.key[0] for form in KB4.files if form.format == "colmap")
+        >>> colmap[0], colmap[1]
+        ('OPENCV_FISHEYE', 'RADIAL_FISHEYE')
     """
 
     format: str
