@@ -32,6 +32,7 @@ nav:
       - Double Sphere: models/ds.md
       - Kannala-Brandt (KB4): models/kb4.md
       - Radial-tangential (RadTan): models/radtan.md
+      - Mei (omni-radtan): models/mei.md
       - Panoramic projections: models/panoramic.md
   - Tutorials:
       - Rectifying a fisheye image for OpenCV: tutorials/rectification.md

@@ -172,6 +172,37 @@ def radtan_unproject(params, pixels):
     return rays, torch.ones_like(x, dtype=torch.bool)
 
 
+def mei_project(params, points):
+    fx, fy, cx, cy, xi, k1, k2, p1, p2 = params
+    x, y, z = points[..., 0], points[..., 1], points[..., 2]
+    d = torch.sqrt(x**2 + y**2 + z**2)
+    x, y = x / (z + xi * d), y / (z + xi * d)
+    r2 = x**2 + y**2
+    radial = 1 + k1 * r2 + k2 * r2**2
+    mx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x**2)
+    my = y * radial + p1 * (r2 + 2 * y**2) + 2 * p2 * x * y
+    valid = z > -torch.minimum(xi, 1 / xi) * d
+    return torch.stack([fx * mx + cx, fy * my + cy], dim=-1), valid
+
+
+def mei_unproject(params, pixels):
+    fx, fy, cx, cy, xi, k1, k2, p1, p2 = params
+    x0 = (pixels[..., 0] - cx) / fx
+    y0 = (pixels[..., 1] - cy) / fy
+    x, y = x0, y0
+    for _ in range(RADTAN_ITERATIONS):  # OpenCV's fixed-point iteration (cv2.omnidir too)
+        r2 = x**2 + y**2
+        radial = 1 + k1 * r2 + k2 * r2**2
+        dx = 2 * p1 * x * y + p2 * (r2 + 2 * x**2)
+        dy = p1 * (r2 + 2 * y**2) + 2 * p2 * x * y
+        x = (x0 - dx) / radial
+        y = (y0 - dy) / radial
+    r2 = x**2 + y**2
+    s = (xi + torch.sqrt(1 + (1 - xi**2) * r2)) / (1 + r2)  # Mei's unprojection
+    rays = torch.stack([s * x, s * y, s - xi], dim=-1)
+    return rays, 1 + (1 - xi**2) * r2 > 0
+
+
 # model name -> (project, unproject)
 NAIVE = {
     "pinhole": (pinhole_project, pinhole_unproject),
@@ -180,4 +211,5 @@ NAIVE = {
     "ds": (ds_project, ds_unproject),
     "kb4": (kb4_project, kb4_unproject),
     "radtan": (radtan_project, radtan_unproject),
+    "mei": (mei_project, mei_unproject),
 }

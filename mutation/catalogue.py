@@ -52,6 +52,7 @@ TESTS: dict[str, tuple[str, ...]] = {
     "unicam/models/ds.py": ("unicam/models/ds.py", *_MODEL_TESTS),
     "unicam/models/kb4.py": ("unicam/models/kb4.py", *_MODEL_TESTS),
     "unicam/models/radtan.py": ("unicam/models/radtan.py", *_MODEL_TESTS),
+    "unicam/models/mei.py": ("unicam/models/mei.py", *_MODEL_TESTS, "tests/test_io.py"),
     "unicam/models/cylindrical.py": (
         "unicam/models/cylindrical.py",
         "tests/test_panoramic.py",
@@ -277,6 +278,22 @@ MUTATIONS: list[Mutation] = [
         "valid = forward & inside",
         "valid = forward",
         "RadTan projection valid outside the disk where the distortion is one-to-one",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
+    ),
+    M(
+        "mei-no-ucm-disk",
+        "unicam/models/mei.py",
+        "xp, yp, converged = undistort(k, mx, my, _unified_radius(xi))",
+        "xp, yp, converged = undistort(k, mx, my)",
+        "Mei unprojection valid outside the disc the unified projection reaches (xi > 1)",
+        first=("tests/test_roundtrip.py::test_unprojection_mask_is_the_exact_domain",),
+    ),
+    M(
+        "mei-mask-no-disk",
+        "unicam/models/mei.py",
+        "valid = valid & inside",
+        "valid = valid",
+        "Mei projection valid outside the disc where the distortion is one-to-one",
         first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(

@@ -17,7 +17,14 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from models_spec import kb4_half_angle, kb4_r2_max, radtan_r2_along, radtan_r_max
+from models_spec import (
+    kb4_half_angle,
+    kb4_r2_max,
+    mei_r2_along,
+    mei_radius,
+    radtan_r2_along,
+    radtan_r_max,
+)
 
 F64 = torch.float64
 
@@ -65,6 +72,16 @@ def project_margin(name: str, params, points: Tensor, dtype: torch.dtype = F64) 
         xi, alpha = extra
         k = xi * d + z
         margin = _unified(alpha, k, _norm(x, y, k), abs(xi) * d + z.abs())
+    elif name == "mei":
+        xi, *k = extra
+        alpha = xi / (1 + xi)
+        margin = _unified(alpha, z, d, z.abs())
+        # the disk on the plane (x, y) / (z + xi d), where the unified projection is defined
+        r_max = min(mei_radius(xi, *k), torch.finfo(dtype).eps ** -0.5)
+        front = margin > 0
+        r = _norm(x, y) / torch.where(front, z + xi * d, 1.0)
+        inside = (r_max - r) / (r_max + r) if math.isfinite(r_max) else torch.ones_like(r)
+        margin = torch.minimum(margin, torch.where(front, inside, margin))
     elif name == "kb4":
         theta = torch.atan2(_norm(x, y), z)
         margin = (kb4_half_angle(*extra) - theta) / math.pi
@@ -119,9 +136,10 @@ def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
     if name == "kb4":
         r2_max = kb4_r2_max(*extra)
         return (r2_max * one - r2) / (r2_max * one + size2)
-    if name == "radtan":
+    if name in ("radtan", "mei"):
+        along = radtan_r2_along if name == "radtan" else mei_r2_along
         boundary = torch.from_numpy(
-            np.asarray(radtan_r2_along(*extra, torch.atan2(my, mx).numpy()), dtype=float)
+            np.asarray(along(*extra, torch.atan2(my, mx).numpy()), dtype=float)
         )
         finite = torch.isfinite(boundary)
         safe = torch.where(finite, boundary, 1.0) * one

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, KB4, UCM, Pinhole, RadTan
+from unicam import DS, EUCM, KB4, UCM, Mei, Pinhole, RadTan
 
 F64 = torch.float64
 
@@ -129,9 +129,10 @@ def radtan_half_angle(*k: float) -> float:
     return math.atan(min(radtan_r_max(*k), RADTAN_CAP))
 
 
-def _radtan_boundary(k, count=4096):
-    """The image of the domain's edge circle: angles psi, points (mx, my), their azimuths."""
-    r = radtan_r_max(*k)
+def _radtan_boundary(k, count=4096, r=None):
+    """The image of the domain's edge circle (radius ``r``, RadTan's ``r_max`` unless given):
+    angles psi, points (mx, my), their azimuths."""
+    r = radtan_r_max(*k) if r is None else r
     psi = np.linspace(-math.pi, math.pi, count + 1)
     mx, my = radtan_distort(*k, r * np.cos(psi), r * np.sin(psi))
     azimuth = np.unwrap(np.arctan2(my, mx))
@@ -140,22 +141,26 @@ def _radtan_boundary(k, count=4096):
     return r, psi, azimuth
 
 
-def radtan_r2_max(*k: float) -> float:
-    """The largest circle inside the unprojection domain (inf with no finite edge)."""
-    if radtan_r_max(*k) >= RADTAN_CAP:
+def radtan_r2_max(*k: float, r=None) -> float:
+    """The largest circle inside the unprojection domain (inf with no finite edge); the image
+    of the disk of radius ``r`` if given."""
+    r = radtan_r_max(*k) if r is None else r
+    if r >= RADTAN_CAP:
         return math.inf
-    r, psi, _ = _radtan_boundary(k)
+    r, psi, _ = _radtan_boundary(k, r=r)
     mx, my = radtan_distort(*k, r * np.cos(psi), r * np.sin(psi))
     return float((mx * mx + my * my).min())
 
 
-def radtan_r2_along(*args) -> np.ndarray:
-    """The squared radius of the unprojection domain along each azimuth phi (last argument)."""
+def radtan_r2_along(*args, r=None) -> np.ndarray:
+    """The squared radius of the unprojection domain along each azimuth phi (last argument);
+    of the image of the disk of radius ``r`` if given."""
     *k, phi = args
     phi = np.asarray(phi, dtype=float)
-    if radtan_r_max(*k) >= RADTAN_CAP:
+    r = radtan_r_max(*k) if r is None else r
+    if r >= RADTAN_CAP:
         return np.full(phi.shape, math.inf)
-    r, psi, azimuth = _radtan_boundary(k)
+    r, psi, azimuth = _radtan_boundary(k, r=r)
     # the psi whose image has azimuth phi: bracket on the grid, then bisection
     target = np.mod(phi - azimuth[0], 2 * math.pi) + azimuth[0]
     index = np.clip(np.searchsorted(azimuth, target) - 1, 0, len(psi) - 2)
@@ -171,6 +176,36 @@ def radtan_r2_along(*args) -> np.ndarray:
         lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
     mx, my = radtan_distort(*k, r * np.cos(lo), r * np.sin(lo))
     return mx * mx + my * my
+
+
+# Mei: the unified projection onto the plane (x, y) / (z + xi d), then RadTan's distortion.
+# Along a direction at angle t the plane's radius is sin t / (cos t + xi), increasing up to
+# the unified limit cos t = -min(xi, 1 / xi); for xi > 1 the plane's image is the disk of
+# radius 1 / sqrt(xi^2 - 1). The distortion's disk is RadTan's.
+
+
+def mei_radius(xi: float, *k: float) -> float:
+    """The radius of the disk on Mei's plane that the model uses: RadTan's (capped) and, for
+    xi > 1, the unified projection's image."""
+    r = min(radtan_r_max(*k), RADTAN_CAP)
+    return min(r, 1 / math.sqrt((xi - 1) * (xi + 1))) if xi > 1 else r
+
+
+def mei_half_angle(xi: float, *k: float) -> float:
+    r = mei_radius(xi, *k)
+    # the ray of the plane point at radius r: s (r, 1) - (0, xi) with
+    # s = (xi + sqrt(1 + (1 - xi^2) r^2)) / (1 + r^2) (Mei's unprojection)
+    s = (xi + math.sqrt(max(0.0, 1 + (1 - xi * xi) * r * r))) / (1 + r * r)
+    return math.atan2(s * r, s - xi)
+
+
+def mei_r2_max(xi: float, *k: float) -> float:
+    return radtan_r2_max(*k, r=mei_radius(xi, *k))
+
+
+def mei_r2_along(xi: float, *args) -> np.ndarray:
+    *k, phi = args
+    return radtan_r2_along(*k, phi, r=mei_radius(xi, *k))
 
 
 @dataclass
@@ -305,6 +340,36 @@ SPECS = [
         radtan_r2_along,
     ),
 ]
+SPECS.append(
+    Spec(
+        Mei,
+        # xi: RadTan (0), UCM's widest (1, where the plane is unbounded) and either side of it,
+        # and the large xi of narrow calibrations (VINS-Fusion's EuRoC: 3.6); the coefficients
+        # as RadTan's
+        lambda: st.tuples(
+            edgy(0.0, 4.0, [0.0, 1e-9, 1.0 - 1e-9, 1.0, 1.0 + 1e-9, 3.6313355285286337, 4.0]),
+            edgy(-0.5, 0.5, [0.0, -0.5, 0.5]),
+            edgy(-0.2, 0.2, [0.0, -0.2, 0.2]),
+            edgy(-0.005, 0.005, [0.0, -0.005, 0.005]),
+            edgy(-0.005, 0.005, [0.0, -0.005, 0.005]),
+        ),
+        mei_half_angle,
+        mei_r2_max,
+        # VINS-Fusion's config/euroc/cam0_mei.yaml (camodocal MEI), EuRoC cam0 752 x 480
+        (
+            2138.7619122017772,
+            2131.5886210259278,
+            361.19856633263799,
+            248.27644773395667,
+            3.6313355285286337,
+            1.1757726639872075,
+            15.491281051140213,
+            -8.1237172954550494e-04,
+            6.7297684030310243e-04,
+        ),
+        mei_r2_along,
+    )
+)
 SPEC_IDS = [spec.name for spec in SPECS]
 
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from unicam import DS, EUCM, MODELS, UCM, Pinhole, RadTan
+from unicam import DS, EUCM, MODELS, UCM, Mei, Pinhole, RadTan
 from unicam.convert import (
     EMBEDDINGS,
     convert,
@@ -32,6 +32,20 @@ SOURCES = {
     "ds": DS(460.0, 459.0, 365.9, 249.3, 0.0, 0.65, size=SIZE, dtype=F64),
     # zero distortion: the only RadTan that is a pinhole
     "radtan": RadTan(458.654, 457.296, 367.215, 248.375, 0.0, 0.0, 0.0, 0.0, size=SIZE, dtype=F64),
+    # xi = 0: the Mei cameras that are RadTan (EuRoC's distortion)
+    "mei": Mei(
+        458.654,
+        457.296,
+        367.215,
+        248.375,
+        0.0,
+        -0.28340811,
+        0.07395907,
+        0.00019359,
+        1.76187114e-05,
+        size=SIZE,
+        dtype=F64,
+    ),  # fmt: skip
 }
 
 
@@ -61,7 +75,10 @@ def test_exact_embeddings_give_the_same_pixels(source, target):
     a, va = src.project(points)
     b, vb = converted.project(points)
     assert torch.equal(va, vb)
-    torch.testing.assert_close(a[va], b[vb], rtol=0, atol=1e-9)
+    # Mei's xi = 0 is RadTan's formula in another order (through UCM's reciprocal of z): the
+    # roundings differ by an ulp, which the quintic term carries to pixels 1e16 px out
+    rtol = 1e-14 if "mei" in (source, target) else 0.0
+    torch.testing.assert_close(a[va], b[vb], rtol=rtol, atol=1e-9)
 
 
 def test_embeddings_that_do_not_exist_are_refused_by_name():

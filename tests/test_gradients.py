@@ -31,11 +31,20 @@ EDGE_EXTRAS = {
         (-0.3, 0.0, 0.0, 0.0),
         (-0.5, -0.2, 0.005, 0.005),
     ],
+    # RadTan, EuRoC's radtan at xi = 1 (UCM's widest) and at VINS-Fusion's EuRoC xi = 3.6, the
+    # T265 (xi = 2), a fold with xi = 0.5
+    "mei": [
+        (0.0, 0.0, 0.0, 0.0, 0.0),
+        (1.0, -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
+        (3.6313355285286337, 1.1757726639872075, 15.491281051140213, -8.12e-04, 6.73e-04),
+        (2.001096742981025, 0.26251514138713067, -0.8542295909903589, 0.005012, 0.000396),
+        (0.5, -0.5, -0.2, 0.005, 0.005),
+    ],
 }
 
 # RadTan's quintic term makes pixels 1e7 px out at 87 degrees, where finite differences drown
 # in rounding; sample it up to a normalised radius of 3, as the unprojection check does.
-PROJECT_GRADCHECK_LIMIT = {"radtan": math.atan(3.0)}
+PROJECT_GRADCHECK_LIMIT = {"radtan": math.atan(3.0), "mei": math.atan(3.0)}
 
 # The origin, the axes both ways, points just either side of z = 0, tiny and large points.
 EDGE_POINTS = torch.tensor(

@@ -80,6 +80,21 @@ EXAMPLES = {
         (458.654, 457.296, 367.215, 248.375, -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
         (752, 480),
     ),
+    # VINS-Fusion's T265 Kalibr omni-radtan cam0 (tests/data/kalibr/t265_mei_camchain.yaml)
+    "mei": (
+        (
+            840.3541786270555,
+            841.7395501100224,
+            426.05865129442844,
+            400.00487827975144,
+            2.001096742981025,
+            0.26251514138713067,
+            -0.8542295909903589,
+            0.005012383463787277,
+            0.0003963320511238702,
+        ),
+        (848, 800),
+    ),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),
@@ -88,7 +103,7 @@ EXAMPLES = {
 FORMAT_MODELS = {
     "unicam": sorted(set(EXAMPLES) | set(unicam.MODELS)),
     "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4"],
-    "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm"],
+    "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei"],
 }
 ROUND_TRIPS = [(f, m) for f, models in FORMAT_MODELS.items() for m in models]
 
@@ -413,6 +428,40 @@ def test_ucm_saved_as_kalibr_omni(tmp_path):
     assert math.isclose(gu, 235.4 / 0.35, rel_tol=1e-15) and (pu, pv) == (186.5, 132.6)
     with pytest.raises(ValueError, match="alpha = 1 has no Kalibr omni form"):
         io.save(tmp_path / "x.yaml", UCM(300.0, 300.0, 320.0, 240.0, 1.0), format="kalibr")
+
+
+def test_kalibr_omni_radtan_real_file(tmp_path):
+    """VINS-Fusion's T265 camchain (Kalibr omni-radtan, a real file copied byte for byte): Mei
+    cameras with the file's numbers (Kalibr's [xi, fu, fv, pu, pv] and [k1, k2, r1, r2]) that
+    project as cv2.omnidir does with D = [k1, k2, p1, p2], and that come back from a save."""
+    cv2 = pytest.importorskip("cv2")
+    mei = model("mei")
+    source = Path(__file__).parent / "data" / "kalibr" / "t265_mei_camchain.yaml"
+    cams = io.load(source)
+    entries = yaml.safe_load(source.read_text())
+    assert len(cams) == 2
+    generator = torch.Generator().manual_seed(0)
+    points = torch.randn(2000, 3, generator=generator, dtype=F64)
+    for cam, key in zip(cams, ("cam0", "cam1"), strict=True):
+        entry = entries[key]
+        xi, gu, gv, pu, pv = entry["intrinsics"]
+        assert isinstance(cam, mei) and cam.size == (848, 800)
+        assert cam.params.tolist() == [gu, gv, pu, pv, xi, *entry["distortion_coeffs"]]
+        K = np.array([[gu, 0.0, pu], [0.0, gv, pv], [0.0, 0.0, 1.0]])
+        D = np.array([entry["distortion_coeffs"]])
+        pixels, valid = cam.project(points)
+        # cv2.omnidir projects every point, valid or not: compare where unicam's mask says the
+        # model is defined (in front of the unified limit and inside the distortion's disk)
+        expected, _ = cv2.omnidir.projectPoints(
+            points.numpy().reshape(1, -1, 3), np.zeros(3), np.zeros(3), K, xi, D
+        )
+        expected = torch.from_numpy(expected.reshape(-1, 2))
+        assert valid.double().mean() > 0.5
+        torch.testing.assert_close(pixels[valid], expected[valid], rtol=1e-12, atol=1e-9)
+    io.save(tmp_path / "again.yaml", cams, format="kalibr")
+    again = io.load(tmp_path / "again.yaml")
+    for a, b in zip(cams, again, strict=True):
+        same(a, b)
 
 
 def test_kalibr_radtan_matches_opencv(tmp_path):
@@ -867,16 +916,16 @@ KALIBR_ERRORS = [
         "cam0.distortion_model: unknown distortion_model 'rational'; Kalibr's are none, radtan, equidistant, fov",
     ),
     (
-        "omni-radtan",
+        "omni-equidistant",
         mutate(
             lambda d: d["cam1"].update(
                 camera_model="omni",
                 intrinsics=[0.8, 833.0, 830.3, 373.8, 253.7],
-                distortion_model="radtan",
+                distortion_model="equidistant",
                 distortion_coeffs=[-0.3, 0.1, 0.0005, 0.0005],
             )
         ),
-        "cam1.distortion_model: camera_model 'omni' with distortion_model 'radtan' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, omni+none, ds+none, eucm+none",
+        "cam1.distortion_model: camera_model 'omni' with distortion_model 'equidistant' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, omni+none, omni+radtan, ds+none, eucm+none",
     ),
     (
         "ds-radtan",

@@ -185,7 +185,10 @@ def test_unprojection_mask_is_the_exact_domain(spec, data, linear):
     assert pixel_valid.all()
     # Relative too: with alpha just above 0.5 the circle is 2e6 px wide and its edge looks
     # nearly straight back, where alpha d + (1 - alpha) z cancels (measured 2e-8 relative).
-    torch.testing.assert_close(pixels, ring(r2_max * (1 - 1e-6)), atol=1e-5, rtol=1e-7)
+    # Mei's distortion raises that point's radius to the fifth power, and its relative error
+    # with it (measured 2.2e-7 at xi = 1 + 1e-9, k2 = 0.125).
+    rtol = 5e-7 if spec.name == "mei" else 1e-7
+    torch.testing.assert_close(pixels, ring(r2_max * (1 - 1e-6)), atol=1e-5, rtol=rtol)
     _, valid = camera.unproject(ring(r2_max * (1 + 1e-6)))
     assert not valid.any()
 

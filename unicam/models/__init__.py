@@ -21,7 +21,7 @@ What a new model needs (tests/test_registry.py checks every point for every mode
 Example:
     >>> from unicam import MODELS
     >>> sorted(MODELS)
-    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'kb4', 'pinhole', 'radtan', 'ucm']
+    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'kb4', 'mei', 'pinhole', 'radtan', 'ucm']
     >>> MODELS["eucm"].param_names
     ('fx', 'fy', 'cx', 'cy', 'alpha', 'beta')
 """
@@ -34,11 +34,22 @@ from .ds import DS
 from .equirectangular import Equirectangular
 from .eucm import EUCM
 from .kb4 import KB4
+from .mei import Mei
 from .pinhole import Pinhole
 from .radtan import RadTan
 from .ucm import UCM
 
-_REGISTERED = (Pinhole, UCM, EUCM, DS, KB4, RadTan, Equirectangular, Cylindrical)
+_REGISTERED = (
+    Pinhole,
+    UCM,
+    EUCM,
+    DS,
+    KB4,
+    RadTan,
+    Mei,
+    Equirectangular,
+    Cylindrical,
+)
 
 MODELS: dict[str, type[CameraModel]] = {model.name: model for model in _REGISTERED}
 """The registry: each model's ``name`` (``"pinhole"``, ``"ucm"``, ...) to its class, as
@@ -77,6 +88,7 @@ __all__ = [
     "UCM",
     "Cylindrical",
     "Equirectangular",
+    "Mei",
     "Pinhole",
     "RadTan",
     "get_model",

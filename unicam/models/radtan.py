@@ -321,42 +321,66 @@ class RadTan(CameraModel):
 
     @classmethod
     def _unproject(cls, extra, mx, my):
-        r_max, fold = limits(extra)
-        eps = epsilon(mx.dtype)
-        r_top = torch.minimum(r_max, torch.full_like(r_max, _radius_cap(mx.dtype)))
-        k = [c.detach() for c in extra]
-        x, y = _solve_op(
-            torch.stack(torch.broadcast_tensors(*k), -1),
-            mx.detach(),
-            my.detach(),
-            r_top,
-            fold,
-            cls._radial_iterations,
-            cls._planar_iterations,
-        )
-        # One Newton step with m and the coefficients attached: the value stays (it is the
-        # root), the gradient is the implicit function theorem's, d x = -J^-1 d residual.
-        fx_, fy_, j11, j12, j22 = _distort(extra, x, y)
-        j11, j12, j22 = j11.detach(), j12.detach(), j22.detach()
-        ex, ey = fx_ - mx, fy_ - my
-        det = j11 * j22 - j12 * j12
-        regular = (det > math.sqrt(tiny(mx.dtype))) & (j11 > 0)
-        det = torch.where(regular, det, 1.0)
-        dx = (j22 * ex - j12 * ey) / det
-        dy = (j11 * ey - j12 * ex) / det
-        error = detached_root(ex.detach() ** 2 + ey.detach() ** 2)
-        t = detached_root(mx.detach() ** 2 + my.detach() ** 2)
-        s = x * x + y * y
-        converged = (
-            regular
-            & (t < math.inf)  # |m| overflowed: no tolerance to test against
-            & (error <= 32 * eps * (t + _size(k, x, y)))
-            & (s < r_top * r_top)
-            # and the root pins (x, y) down to half the digits: near the disk's edge, where the
-            # Jacobian is close to singular, a rounding error in m can move it far
-            & (dx.detach() ** 2 + dy.detach() ** 2 <= eps * (1 + s))
-        )
-        x = newton_step(x, dx, 1.0, converged)
-        y = newton_step(y, dy, 1.0, converged)
+        x, y, converged = undistort(extra, mx, my)
         inverse_norm = torch.rsqrt(x * x + y * y + 1)
         return x * inverse_norm, y * inverse_norm, inverse_norm, converged
+
+
+def undistort(
+    k: Sequence[Tensor], mx: Tensor, my: Tensor, r_limit: Tensor | None = None
+) -> tuple[Tensor, Tensor, Tensor]:
+    """The undistorted point ``(x, y)`` with ``distort(x, y) = (mx, my)`` on the disk of
+    ``RadTan``'s domain, and where it converged (the unprojection's mask).
+
+    ``k`` are the coefficient tensors ``k1, k2, p1, p2`` (attached: the result carries the
+    implicit function theorem's gradient in them and in ``m``). ``r_limit`` (detached, per
+    camera) shrinks the disk further, for a model that composes the distortion with a
+    projection whose image is a smaller disk (Mei's, for xi > 1).
+
+    Example:
+        >>> k = [torch.tensor(v) for v in (-0.3, 0.0, 0.0, 0.0)]
+        >>> x, y, ok = undistort(k, torch.tensor(0.35), torch.tensor(0.0))
+        >>> round(x.item() * (1 - 0.3 * x.item() ** 2), 12), ok.item()  # distort(x) = 0.35
+        (0.35, True)
+    """
+    r_max, fold = limits(k)
+    eps = epsilon(mx.dtype)
+    r_top = torch.minimum(r_max, torch.full_like(r_max, _radius_cap(mx.dtype)))
+    if r_limit is not None:
+        fold = fold & (r_max <= r_limit)
+        r_top = torch.minimum(r_top, r_limit)
+    kd = [c.detach() for c in k]
+    x, y = _solve_op(
+        torch.stack(torch.broadcast_tensors(*kd), -1),
+        mx.detach(),
+        my.detach(),
+        r_top,
+        fold,
+        RadTan._radial_iterations,
+        RadTan._planar_iterations,
+    )
+    # One Newton step with m and the coefficients attached: the value stays (it is the
+    # root), the gradient is the implicit function theorem's, d x = -J^-1 d residual.
+    fx_, fy_, j11, j12, j22 = _distort(k, x, y)
+    j11, j12, j22 = j11.detach(), j12.detach(), j22.detach()
+    ex, ey = fx_ - mx, fy_ - my
+    det = j11 * j22 - j12 * j12
+    regular = (det > math.sqrt(tiny(mx.dtype))) & (j11 > 0)
+    det = torch.where(regular, det, 1.0)
+    dx = (j22 * ex - j12 * ey) / det
+    dy = (j11 * ey - j12 * ex) / det
+    error = detached_root(ex.detach() ** 2 + ey.detach() ** 2)
+    t = detached_root(mx.detach() ** 2 + my.detach() ** 2)
+    s = x * x + y * y
+    converged = (
+        regular
+        & (t < math.inf)  # |m| overflowed: no tolerance to test against
+        & (error <= 32 * eps * (t + _size(kd, x, y)))
+        & (s < r_top * r_top)
+        # and the root pins (x, y) down to half the digits: near the disk's edge, where the
+        # Jacobian is close to singular, a rounding error in m can move it far
+        & (dx.detach() ** 2 + dy.detach() ** 2 <= eps * (1 + s))
+    )
+    x = newton_step(x, dx, 1.0, converged)
+    y = newton_step(y, dy, 1.0, converged)
+    return x, y, converged

@@ -1,0 +1,152 @@
+"""Outside oracles of the models that SLAM, SfM and NeRF calibrations bring (issue 17).
+
+- Mei: OpenCV's ``cv2.omnidir.projectPoints`` with ``D = [k1, k2, p1, p2]`` (opencv-contrib);
+  its ``undistortPoints`` where its answer is a solution inside the domain.
+
+Each comparison runs over hypothesis-drawn parameters (the Spec's strategies) and points all
+around the camera; the oracle is compared where unicam's mask says the model is defined
+(OpenCV evaluates its formula everywhere, also where two points share a pixel).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from models_spec import F64, SPECS, linear_params, mei_half_angle
+from unicam import Mei
+
+cv2 = pytest.importorskip("cv2")
+
+MEI_SPEC = next(spec for spec in SPECS if spec.model is Mei)
+seeds = st.integers(0, 2**31 - 1)
+
+
+def matrix(linear):
+    fx, fy, cx, cy = linear
+    return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
+def points_around(seed, count=400):
+    """Points in every direction (behind the camera too), near and far."""
+    g = torch.Generator().manual_seed(seed)
+    points = torch.randn(count, 3, dtype=F64, generator=g)
+    return points * torch.logspace(-2, 2, count, dtype=F64)[:, None]
+
+
+def pixel_scale(pixels):
+    return pixels.abs().clamp(min=1.0)
+
+
+# ------------------------------------------------------------------------------------------------
+# Mei against cv2.omnidir
+
+
+def omnidir_project(linear, extra, points):
+    xi, *d = extra
+    pixels, _ = cv2.omnidir.projectPoints(
+        np.ascontiguousarray(points.numpy().reshape(1, -1, 3)),
+        np.zeros(3),
+        np.zeros(3),
+        matrix(linear),
+        float(xi),
+        np.array([d], dtype=np.float64),
+    )
+    return torch.from_numpy(pixels.reshape(-1, 2))
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data(), linear=linear_params, seed=seeds)
+def test_mei_projects_as_opencv_omnidir(data, linear, seed):
+    extra = data.draw(MEI_SPEC.extra(), label="extra")
+    camera = Mei(*linear, *extra, dtype=F64)
+    points = points_around(seed)
+    pixels, valid = camera.project(points)
+    expected = omnidir_project(linear, extra, points)
+    # relative to the pixel's size: the quintic term makes pixels 1e9 px out near the edges
+    error = ((pixels - expected).abs() / pixel_scale(expected))[valid]
+    assert error.numel() == 0 or float(error.max()) < 1e-12
+    # and the mask is the domain: points well inside the cone are valid
+    theta = torch.acos((points[:, 2] / points.norm(dim=-1)).clamp(-1, 1))
+    assert valid[theta < 0.99 * mei_half_angle(*extra)].all()
+
+
+def test_mei_real_calibrations_agree_with_omnidir_to_1e_12_px():
+    """VINS-Fusion's EuRoC cam0_mei.yaml (xi 3.6) and the T265 omni-radtan camchain (xi 2.0):
+    every pixel of the image unprojected and projected back by OpenCV; and OpenCV's
+    undistortion (cv2.omnidir.undistortPoints, which returns the unit-sphere point's x/z, y/z)
+    against unicam's rays."""
+    cameras = [
+        (MEI_SPEC.euroc, (752, 480)),
+        (
+            (840.3541786270555, 841.7395501100224, 426.05865129442844, 400.00487827975144,
+             2.001096742981025, 0.26251514138713067, -0.8542295909903589,
+             0.005012383463787277, 0.0003963320511238702),
+            (848, 800),
+        ),
+    ]  # fmt: skip
+    for params, (width, height) in cameras:
+        camera = Mei(*params, dtype=F64)
+        u, v = torch.meshgrid(
+            torch.arange(0, width, 8.0, dtype=F64),
+            torch.arange(0, height, 8.0, dtype=F64),
+            indexing="xy",
+        )
+        pixels = torch.stack((u, v), -1).reshape(-1, 2)
+        rays, valid = camera.unproject(pixels)
+        # EuRoC's whole image; the T265's corners lie outside its fisheye circle
+        assert valid.all() if width == 752 else 0.8 < valid.double().mean() < 1
+        pixels, rays = pixels[valid], rays[valid]
+        again = omnidir_project(params[:4], params[4:], rays)
+        assert float((again - pixels).abs().max()) < 1e-9
+        mine, _ = camera.project(rays)
+        assert float((mine - again).abs().max()) < 1e-12 * max(width, height)
+        undistorted = cv2.omnidir.undistortPoints(
+            np.ascontiguousarray(pixels.numpy().reshape(1, -1, 2)),
+            matrix(params[:4]),
+            np.array([params[5:]]),
+            np.array([params[4]]),
+            np.eye(3),
+        ).reshape(-1, 2)
+        # OpenCV's undistortion is a 20-step fixed-point iteration: where it converged its
+        # answer is unicam's ray to the iteration's accuracy
+        ours = (rays[:, :2] / rays[:, 2:]).numpy()
+        converged = np.abs(omnidir_project(params[:4], params[4:], torch.from_numpy(
+            np.concatenate((undistorted, np.ones((len(undistorted), 1))), 1)
+        )).numpy() - pixels.numpy()).max(1) < 1e-6  # fmt: skip
+        assert converged.mean() > 0.5
+        assert np.abs(undistorted[converged] - ours[converged]).max() < 1e-8
+
+
+def test_mei_special_cases_are_radtan_and_ucm():
+    """xi = 0 is RadTan with the same parameters; no distortion is UCM with alpha = xi / (1 +
+    xi) and f = gamma / (1 + xi) (design.md), to rounding, inside and at the domains' edges."""
+    from unicam import UCM, RadTan
+
+    g = torch.Generator().manual_seed(0)
+    points = torch.randn(5000, 3, dtype=F64, generator=g)
+    k = (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05)
+    mei = Mei(458.654, 457.296, 367.215, 248.375, 0.0, *k, dtype=F64)
+    radtan = RadTan(458.654, 457.296, 367.215, 248.375, *k, dtype=F64)
+    a, va = mei.project(points)
+    b, vb = radtan.project(points)
+    assert torch.equal(va, vb) and 0 < va.double().mean() < 1
+    torch.testing.assert_close(a[va], b[vb], rtol=1e-14, atol=1e-9)
+    for xi in (0.5, 1.0, 2.5):
+        mei = Mei(600.0, 610.0, 320.0, 240.0, xi, 0.0, 0.0, 0.0, 0.0, dtype=F64)
+        ucm = UCM(600.0 / (1 + xi), 610.0 / (1 + xi), 320.0, 240.0, xi / (1 + xi), dtype=F64)
+        a, va = mei.project(points)
+        b, vb = ucm.project(points)
+        # masks equal but within rounding of the unified limit, where the pixels run off as
+        # 1 / margin and the two orders of one formula round apart (2.8e-13 relative seen)
+        assert (va != vb).double().mean() < 1e-3
+        both = va & vb
+        torch.testing.assert_close(a[both], b[both], rtol=1e-12, atol=1e-9)
+        pixels = torch.rand(5000, 2, dtype=F64, generator=g) * 4000 - 1500
+        a, va = mei.unproject(pixels)
+        b, vb = ucm.unproject(pixels)
+        assert torch.equal(va, vb) and (xi <= 1 or 0 < va.double().mean() < 1)
+        torch.testing.assert_close(a[va], b[vb], rtol=0, atol=1e-12)
