@@ -11,16 +11,8 @@ import math
 
 import torch
 
-from ..base import (
-    Bound,
-    CameraModel,
-    FileForm,
-    SpecialCase,
-    epsilon,
-    nonzero_sqrt,
-    sum_of_squares,
-    tiny,
-)
+from ..base import Bound, CameraModel, FileForm, SpecialCase
+from ..numerics import epsilon, nonzero_sqrt, sum_of_squares, tiny
 from .radtan import _distort, _radius_cap, limits, undistort
 from .ucm import unified_mz
 
