@@ -41,11 +41,16 @@ import torch
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TRAINER = os.path.join(ROOT, "examples", "selfcalib_euroc.py")
 TIMINGS = ("wall_time_s", "steps_per_second")
+# The trainer's start changed default (--init geometry, with the guard) after the references
+# of the split were written: --init size keeps the synthetic configurations on the path they
+# check (the size guess, no guard), which the new default leaves as it was.
 SHORT = ["--epochs", "3", "--steps-per-epoch", "10", "--quiet"]
+OLD_START = ["--init", "size"]
 CONFIGS = {
-    "synthetic": ["--preset", "cpu", "--model", "ds", "--frames", "40", *SHORT],
+    "synthetic": ["--preset", "cpu", "--model", "ds", "--frames", "40", *SHORT, *OLD_START],
     "oracle-depth": ["--preset", "cpu", "--model", "ds", "--frames", "40", "--oracle", "depth"]
-    + SHORT,
+    + SHORT
+    + OLD_START,
     "euroc-init": [
         "--model",
         "ucm",

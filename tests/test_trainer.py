@@ -42,7 +42,7 @@ def _run(trainer, sequence, out, epochs, *extra):
     argv = [
         "--model", "ucm", "--data", sequence, "--size", "64x48", "--epochs", str(epochs),
         "--steps-per-epoch", "8", "--batch-size", "2", "--width", "8", "--out", str(out),
-        "--reference", calibration, "--init-alpha", "0.95", "--lr", "1e-3", "--quiet", *extra,
+        "--reference", calibration, "--init-alpha", "0.95", "--lr", "1e-3", "--quiet", "--init", "size", *extra,
     ]  # fmt: skip
     return trainer.train(argv)
 
@@ -150,7 +150,7 @@ def test_oracle_depth_and_pose_recover_the_camera(tmp_path):
     argv = [
         "--preset", "cpu", "--model", "ds", "--oracle", "depth", "--oracle", "pose",
         "--size", "96x64", "--frames", "30", "--epochs", "1", "--steps-per-epoch", "150",
-        "--batch-size", "2", "--quiet", "--out", str(tmp_path),
+        "--batch-size", "2", "--quiet", "--init", "size", "--out", str(tmp_path),
     ]  # fmt: skip
     report = trainer.train(argv)
     assert report["sequences"]["synthetic"]["mapping_error_px"] < 0.5
@@ -183,7 +183,8 @@ def _two_sequences(sequence, second_sequence, out, epochs, *extra):
         "--model", "ucm", "--data", sequence, "--data", second_sequence,
         "--reference", references[0], "--reference", references[1], "--size", "64x48",
         "--epochs", str(epochs), "--steps-per-epoch", "3", "--batch-size", "4", "--width", "8",
-        "--lr", "1e-3", "--lr-intrinsics", "2e-2", "--out", str(out), "--quiet", *extra,
+        "--lr", "1e-3", "--lr-intrinsics", "2e-2", "--out", str(out), "--quiet", "--init", "size",
+        *extra,
     ]  # fmt: skip
 
 

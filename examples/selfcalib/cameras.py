@@ -7,10 +7,13 @@ from unicam import MODELS, CameraModel
 from unicam.learn import CameraSet, LearnableCamera
 
 
-def build_cameras(args, sequences) -> CameraSet:
+def build_cameras(args, sequences, starts: dict[str, CameraModel] | None = None) -> CameraSet:
+    """One learnable camera per sequence: ``starts[name]`` (the geometric calibration at the
+    sequence's original size) where given, else the ``--init`` file, else the size guess."""
     model = MODELS[args.model]
+    starts = starts or {}
     prior = None
-    if args.init:
+    if args.init not in (None, "geometry", "size"):
         prior = unicam.io.load(args.init)
         prior = prior[0] if isinstance(prior, list) else prior
         if type(prior) is not model:
@@ -20,7 +23,9 @@ def build_cameras(args, sequences) -> CameraSet:
     scale = 100.0 * sum(args.size) / 640
     cameras = {}
     for sequence in sequences:
-        if prior is not None:
+        if sequence.name in starts:
+            camera = LearnableCamera.from_camera(starts[sequence.name], args.size, scale=scale)
+        elif prior is not None:
             camera = LearnableCamera.from_camera(
                 prior.resize(sequence.size), args.size, scale=scale
             )

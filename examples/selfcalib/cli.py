@@ -63,7 +63,34 @@ def arguments(argv=None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="runs/selfcalib")
     p.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
-    p.add_argument("--init", help="start from a prior calibration (frozen for the warm-up)")
+    p.add_argument(
+        "--init",
+        default="geometry",
+        help="where the intrinsics start: 'geometry' (the geometric calibrator, "
+        "unicam.calib, on the same frames; the default), 'size' (the image-size guess) or a "
+        "calibration file (frozen for the warm-up, as the geometric start is)",
+    )
+    p.add_argument(
+        "--guard",
+        choices=["auto", "on", "off"],
+        default="auto",
+        help="the reference-free guard: the reprojection error of tracks the calibrator did "
+        "not fit, under each epoch's intrinsics; the camera written is the one it rates best "
+        "(auto: on with --init geometry; on with another --init runs the calibrator for it)",
+    )
+    p.add_argument(
+        "--refine-lr-scale",
+        type=float,
+        default=0.1,
+        help="--init geometry: the intrinsics' learning rate times this (a refinement, not a "
+        "search)",
+    )
+    p.add_argument(
+        "--holdout",
+        type=int,
+        default=5,
+        help="the guard keeps every HOLDOUT-th track out of the calibration",
+    )
     p.add_argument(
         "--reference",
         action="append",
@@ -78,7 +105,9 @@ def arguments(argv=None) -> argparse.Namespace:
         "--warmup-epochs",
         type=int,
         default=None,
-        help="epochs with frozen intrinsics (default 1 with --init, else 0)",
+        help="epochs with frozen intrinsics (default: half the epochs with --init geometry, "
+        "so that depth and pose learn on the calibrated camera first; 1 with a file; 0 with "
+        "--init size)",
     )
     p.add_argument("--steps-per-epoch", type=int, default=0, help="0: one pass over the data")
     p.add_argument("--width", type=int, default=32, help="network width")
@@ -127,6 +156,26 @@ def arguments(argv=None) -> argparse.Namespace:
         help="run the depth and pose networks under a bfloat16 autocast (for GPUs that have "
         "it; the CPU runs it too, slowly); cameras, poses, warp and loss stay float32",
     )
+    p.add_argument(
+        "--frame-gap",
+        type=int,
+        default=1,
+        help="the context frames of a target t are t - GAP and t + GAP (wider baselines)",
+    )
+    p.add_argument(
+        "--rotation-scale",
+        type=float,
+        default=0.01,
+        help="the pose network's output scale for rotation, radians (translation's is 0.01)",
+    )
+    p.add_argument(
+        "--pose-source",
+        choices=["net", "frames"],
+        default="net",
+        help="where the poses come from: the pose network, or free per-frame parameters (one "
+        "6-vector per pair of frames GAP apart, learned at --lr-poses)",
+    )
+    p.add_argument("--lr-poses", type=float, default=5e-3, help="--pose-source frames' rate")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     preset, _ = p.parse_known_args(argv)
     p.set_defaults(**PRESETS[preset.preset])

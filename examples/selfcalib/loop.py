@@ -12,13 +12,16 @@ import time
 import torch
 from torch import nn
 
+from unicam import MODELS
+
 from . import distributed
 from . import report as reporting
 from .cameras import build_cameras, original
 from .cli import arguments
 from .data import GlobalBatches, build_sequences
+from .geometry import start_from_geometry
 from .loss import compute_loss, oracle
-from .networks import DepthNet, PoseNet
+from .networks import DepthNet, PairPoses, PoseNet
 
 
 def bfloat16(net: nn.Module, device_type: str):
@@ -103,21 +106,39 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
     checkpoint_path = os.path.join(args.out, "checkpoint.pt")
 
     sequences = build_sequences(args)
-    camera_set = build_cameras(args, sequences).to(device)
+    use_guard = args.guard == "on" or (args.guard == "auto" and args.init == "geometry")
+    geometric = _geometric(args, sequences, world, quiet, use_guard)
+    starts = {}
+    if args.init == "geometry":
+        starts = {n: g.camera for n, g in geometric.items() if g.camera is not None}
+    camera_set = build_cameras(args, sequences, starts).to(device)
+    guards = {n: g.guard for n, g in geometric.items() if g.guard is not None}
+    if not (use_guard and world.main):
+        guards = {}
     depth_net = DepthNet(args.width).to(device)
-    pose_net = PoseNet(args.width).to(device)
+    pose_net = PoseNet(args.width, args.rotation_scale).to(device)
     if args.batch_norm == "global":
         distributed.global_batch_norm(depth_net, world)
         distributed.global_batch_norm(pose_net, world)
-    optimiser = torch.optim.Adam(
-        [
-            {"params": list(depth_net.parameters()) + list(pose_net.parameters()), "lr": args.lr},
-            {"params": list(camera_set.parameters()), "lr": args.lr_intrinsics},
-        ]
-    )
+    lr_intrinsics = args.lr_intrinsics
+    if args.init == "geometry":
+        lr_intrinsics *= args.refine_lr_scale
+    groups = [
+        {"params": list(depth_net.parameters()) + list(pose_net.parameters()), "lr": args.lr},
+        {"params": list(camera_set.parameters()), "lr": lr_intrinsics},
+    ]
+    pair_poses = None
+    if args.pose_source == "frames":
+        if world.distributed:
+            raise SystemExit("--pose-source frames runs on one process")
+        pair_poses = nn.ModuleList(PairPoses(len(s.frames), args.frame_gap) for s in sequences)
+        pair_poses = pair_poses.to(device)
+        groups.append({"params": list(pair_poses.parameters()), "lr": args.lr_poses})
+    optimiser = torch.optim.Adam(groups)
     scheduler = torch.optim.lr_scheduler.StepLR(optimiser, args.lr_step, gamma=0.5)
     history: list[dict] = []
     first_epoch, step = 0, 0
+    kept: dict[str, dict] = {}  # the guard's best camera of each sequence so far
     if args.resume:
         # Rank 0 reads the checkpoint it wrote (the other nodes of a multi-node run need not
         # see OUT) and hands it to the others; any number of processes may continue it.
@@ -132,16 +153,22 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
                 state = torch.load(checkpoint_path, map_location="cpu", weights_only=False)
             state = world.broadcast(state)
         depth_net.load_state_dict(state["depth_net"])
+        if pair_poses is not None:
+            pair_poses.load_state_dict(state["pair_poses"])
         pose_net.load_state_dict(state["pose_net"])
         camera_set.load_state_dict(state["cameras"])
         optimiser.load_state_dict(state["optimiser"])
         scheduler.load_state_dict(state["scheduler"])
         first_epoch, step, history = state["epoch"], state["step"], state["history"]
+        kept = state.get("guard_kept", {})
 
     frames = [s.frames.to(device) for s in sequences]
     if args.oracle and any(s.depth is None or s.poses is None for s in sequences):
         raise SystemExit("--oracle needs the ground truth of the synthetic sequence (no --data)")
-    samples = [(i, t) for i, s in enumerate(sequences) for t in range(1, len(s.frames) - 1)]
+    gap = args.frame_gap
+    if gap < 1 or any(len(s.frames) < 2 * gap + 1 for s in sequences):
+        raise SystemExit(f"--frame-gap {gap}: must be at least 1 and leave 2 GAP + 1 frames")
+    samples = [(i, t) for i, s in enumerate(sequences) for t in range(gap, len(s.frames) - gap)]
     sampler = GlobalBatches(
         samples,
         args.batch_size,
@@ -194,8 +221,33 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
             "args": vars(args),
             "world_size": world.size,
         }
+        if guards:
+            state["guard_kept"] = kept
+        if pair_poses is not None:
+            state["pair_poses"] = pair_poses.state_dict()
         save_checkpoint(checkpoint_path, state)
 
+    def guard_errors(epoch: int, learned: dict) -> dict[str, float]:
+        """Each guarded sequence's guard error under ``learned``; the best camera is kept."""
+        errors = {}
+        for name, guard in guards.items():
+            errors[name] = guard.error(learned[name])[0]
+            if name not in kept or errors[name] < kept[name]["guard_px"]:
+                params = learned[name].params.tolist()
+                kept[name] = {"epoch": epoch, "guard_px": errors[name], "params": params}
+        return errors
+
+    start = original(camera_set, sequences)
+    start_errors = guard_errors(0, start) if not args.resume else {}
+    if start_errors and not quiet:
+        print(
+            "start: "
+            + " | ".join(
+                f"{n}: guard {e:.4f} px" + _mapping(start[n], sequences, n)
+                for n, e in start_errors.items()
+            ),
+            flush=True,
+        )
     if not args.resume:
         checkpoint(0)  # a good checkpoint exists even if the first step goes wrong
     try:
@@ -210,7 +262,11 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
         # Every random choice of an epoch follows from (seed, epoch), on every process alike:
         # resuming is exact, on any number of processes.
         torch.manual_seed(args.seed * 100_003 + epoch)
-        warmup = args.warmup_epochs if args.warmup_epochs is not None else int(bool(args.init))
+        warmup = args.warmup_epochs
+        if warmup is None:  # a start worth keeping (a file, the geometry) is frozen a while
+            warmup = int(args.init not in (None, "size"))
+            if args.init == "geometry":
+                warmup = max(1, args.epochs // 2)
         frozen = epoch < warmup
         for name in camera_set:
             camera_set[name].freeze() if frozen else camera_set[name].unfreeze()
@@ -221,7 +277,7 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
         losses = []
         for index in bar:
             chosen, flip, jitter = sampler.batch(index)
-            batch = torch.stack([frames[i][t - 1 : t + 2] for i, t in chosen])
+            batch = torch.stack([frames[i][t - gap : t + gap + 1 : gap] for i, t in chosen])
             batch = batch.expand(-1, -1, 3, -1, -1)  # grey to the networks' 3 channels
             flip = flip.to(device)
             batch = torch.where(flip[:, None, None, None, None], batch.flip(-1), batch)
@@ -232,7 +288,13 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
             mean = batch.mean((1, 2, 3, 4), keepdim=True)
             net_input = ((batch - mean) * contrast + mean * brightness).clamp(0, 1)
             cameras = camera_set.batch([names[i] for i, _ in chosen], flip=flip)
-            true_depth, true_poses = oracle(sequences, chosen, flip, args.oracle, device)
+            true_depth, true_poses = oracle(sequences, chosen, flip, args.oracle, device, gap)
+            if pair_poses is not None and true_poses is None:
+                by_sequence = [
+                    pair_poses[i](torch.tensor([t], device=device), flip[j : j + 1])
+                    for j, (i, t) in enumerate(chosen)
+                ]
+                true_poses = [torch.cat([p[k] for p in by_sequence]) for k in (0, 1)]
             # The tie-breaking noise of the global batch, drawn whole on every process (the
             # global generator is in step on all of them) and cut to this process's share.
             noise = torch.randn(noise_shape, device=device)[share]
@@ -298,6 +360,10 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
         if world.main:
             learned = original(camera_set, sequences)
             rows = reporting.epoch_rows(epoch + 1, losses, learned, sequences)
+            errors = guard_errors(epoch + 1, learned)
+            for row in rows:
+                if row["sequence"] in errors:
+                    row["guard_px"] = errors[row["sequence"]]
             history.extend(rows)
             if not quiet:
                 print(reporting.epoch_line(epoch + 1, args.epochs, rows, learned), flush=True)
@@ -306,8 +372,14 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
 
     digests = world.gather(digest())
     learned = original(camera_set, sequences)
+    # what is written: each guarded sequence's camera at the guard's best epoch
+    written = dict(learned)
+    for name, best in kept.items():
+        written[name] = learned[name].from_params(
+            torch.tensor(best["params"], dtype=torch.float64), learned[name].size
+        )
     if status == "finished" and world.main:
-        reporting.write_calibration(args.out, learned, names)
+        reporting.write_calibration(args.out, written, names)
     report = {
         "status": status,
         "model": args.model,
@@ -334,11 +406,74 @@ def _train(args, world: distributed.World, device: torch.device) -> dict:
         # Every process's SHA-256 of its networks, cameras and optimiser state at the end:
         # all equal when the processes stayed in step.
         "state_digests": digests,
-        "sequences": reporting.sequence_entries(learned, sequences) if world.main else {},
+        "init": args.init,
+        "sequences": reporting.sequence_entries(written, sequences) if world.main else {},
     }
     if world.main:
+        report["start"] = reporting.sequence_entries(start, sequences)
+        for name, entry in report["start"].items():
+            if name in start_errors:
+                entry["guard_px"] = start_errors[name]
+        for name, found in geometric.items():
+            report["start"][name]["geometry"] = (
+                {"refused": found.refused} if found.refused else found.report
+            ) | {"seconds": found.seconds}
+        if kept:
+            report["final_learned"] = reporting.sequence_entries(learned, sequences)
+            report["guard"] = {
+                name: {"kept_epoch": best["epoch"], "guard_px": best["guard_px"]}
+                for name, best in kept.items()
+            }
+    if world.main:
         reporting.write_report(args.out, report)
-        reporting.print_summary(report, learned)
+        reporting.print_summary(report, written)
     if status != "finished":
         raise SystemExit(status)
     return report
+
+
+def _mapping(camera, sequences, name: str) -> str:
+    truth = {s.name: s.truth for s in sequences}.get(name)
+    if truth is None:
+        return ""
+    return f", mapping error {reporting.score(camera, truth)['mapping_error_px']:.3f} px"
+
+
+def _geometric(args, sequences, world, quiet: bool, use_guard: bool) -> dict:
+    """Each sequence's ``GeometricStart`` when the start or the guard needs one (computed by
+    rank 0, the starting cameras given to every process), else nothing. The calibrator runs
+    under a forked random state: the networks start as they would without it."""
+    if args.init != "geometry" and not use_guard:
+        return {}
+    model = MODELS[args.model]
+    found = {}
+    if world.main:
+        with torch.random.fork_rng(devices=[]):
+            for sequence in sequences:
+                found[sequence.name] = start_from_geometry(sequence, model, args.holdout)
+                result = found[sequence.name]
+                if quiet:
+                    continue
+                if result.refused:
+                    print(f"{sequence.name}: the calibrator refused: {result.refused}")
+                else:
+                    print(
+                        f"{sequence.name}: geometric calibration {reporting.describe(result.camera)}"
+                        f" ({result.seconds:.1f} s)"
+                        + _mapping(result.camera, sequences, sequence.name),
+                        flush=True,
+                    )
+    if args.init == "geometry":
+        refused = [n for n, g in found.items() if g.camera is None]
+        if refused and world.main:
+            print(
+                f"--init geometry: no calibration for {', '.join(refused)}; those start from "
+                "the size guess (--init size)",
+                file=sys.stderr,
+            )
+    cameras = world.broadcast({n: g.camera for n, g in found.items()})
+    if not world.main:
+        from .geometry import GeometricStart
+
+        found = {n: GeometricStart(c, None) for n, c in cameras.items()}
+    return found

@@ -91,9 +91,9 @@ def compute_loss(
     return total / len(scales)
 
 
-def oracle(sequences, chosen, flip: Tensor, which: list[str], device):
-    """The true range depth of the chosen targets and their true T_src_tgt to the previous and
-    the next frame, mirrored with the flipped samples (None for what ``which`` leaves out)."""
+def oracle(sequences, chosen, flip: Tensor, which: list[str], device, gap: int = 1):
+    """The true range depth of the chosen targets and their true T_src_tgt to the frames
+    ``gap`` before and after, mirrored with the flipped samples (None for what ``which`` leaves out)."""
     depth = poses = None
     if "depth" in which:
         depth = torch.stack([sequences[i].depth[t] for i, t in chosen]).to(device)
@@ -102,7 +102,7 @@ def oracle(sequences, chosen, flip: Tensor, which: list[str], device):
         # Mirroring the image mirrors camera space in x: T becomes M T M, M = diag(-1, 1, 1, 1).
         M = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0], dtype=torch.float64))
         poses = []
-        for k in (-1, 1):
+        for k in (-gap, gap):
             T = torch.stack(
                 [
                     torch.linalg.inv(sequences[i].poses[t + k]) @ sequences[i].poses[t]

@@ -71,8 +71,10 @@ class PoseNet(nn.Module):
     ``T`` is float32 whatever the features' precision (under autocast).
     """
 
-    def __init__(self, width: int = 32) -> None:
+    def __init__(self, width: int = 32, rotation_scale: float = 0.01) -> None:
         super().__init__()
+        # The rotation's own output scale (--rotation-scale): the translation's stays 0.01.
+        self.rotation_scale = rotation_scale
         channels = [width // 2, width, 2 * width, 4 * width, 8 * width]
         layers, cin = [], 6
         for c in channels:
@@ -87,7 +89,11 @@ class PoseNet(nn.Module):
 
     def forward(self, target: Tensor, source: Tensor) -> Tensor:
         x = self.features(torch.cat((target, source), 1) - 0.45)
-        motion = 0.01 * self.head(x).float().mean((-1, -2))
+        motion = self.head(x).float().mean((-1, -2))
+        if self.rotation_scale == 0.01:
+            motion = 0.01 * motion  # (one product: the default stays bit for bit as it was)
+        else:
+            motion = torch.cat((self.rotation_scale * motion[:, :3], 0.01 * motion[:, 3:]), 1)
         # The pose in float32 even under a bfloat16 autocast (--bf16): it feeds the warp.
         with torch.autocast(motion.device.type, enabled=False):
             T = torch.eye(4, dtype=motion.dtype, device=motion.device).repeat(len(motion), 1, 1)
@@ -95,6 +101,34 @@ class PoseNet(nn.Module):
             T[:, :3, :3] = so3_exp(motion[:, :3])
             T[:, :3, 3] = motion[:, 3:]
         return T
+
+
+class PairPoses(nn.Module):
+    """Per-frame pose parameters in place of the pose network (``--pose-source frames``): one
+    free 6-vector (axis-angle in radians, translation) per pair of frames ``gap`` apart,
+    ``T_{t + gap <- t}``, from the identity. A sample at target ``t`` warps from ``t - gap``
+    with ``T_{t - gap <- t} = inverse(pair[t - gap])`` and from ``t + gap`` with ``pair[t]``.
+    """
+
+    def __init__(self, frames: int, gap: int = 1) -> None:
+        super().__init__()
+        self.gap = gap
+        self.motion = nn.Parameter(torch.zeros(max(frames - gap, 1), 6))
+
+    def forward(self, targets: Tensor, flip: Tensor) -> list[Tensor]:
+        """``targets (B,)`` long and ``flip (B,)`` bool: ``[T_prev_tgt, T_next_tgt]``, each
+        ``(B, 4, 4)``, mirrored in x where flipped."""
+        M = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0], device=flip.device))
+        poses = []
+        for pair, invert in ((targets - self.gap, True), (targets, False)):
+            motion = self.motion[pair]
+            T = torch.eye(4, device=motion.device).repeat(len(motion), 1, 1).clone()
+            T[:, :3, :3] = so3_exp(motion[:, :3])
+            T[:, :3, 3] = motion[:, 3:]
+            if invert:
+                T = torch.linalg.inv(T)
+            poses.append(torch.where(flip[:, None, None], M @ T @ M, T))
+        return poses
 
 
 def disparity_to_depth(disparity: Tensor) -> Tensor:

@@ -61,11 +61,16 @@ def epoch_line(epoch: int, epochs: int, rows: list[dict], learned: dict) -> str:
         errors = [f"{r['mapping_error_px']:.3f} px" for r in scored]
     else:
         errors = [f"{r['sequence']} {r['mapping_error_px']:.3f} px" for r in scored]
+    guarded = [f"{r['guard_px']:.4f} px" for r in rows if "guard_px" in r]
     return (
         f"epoch {epoch}/{epochs} loss {rows[-1]['loss']:.4f} "
         + " | ".join(f"{n}: {describe(c)}" for n, c in learned.items())
         + (f" | mapping error {', '.join(errors)}" if errors else "")
+        + (f" | guard {', '.join(guarded)}" if guarded else "")
     )
+
+
+NOT_PARAMETERS = ("epoch", "sequence", "loss", "mapping_error_px", "guard_px")
 
 
 def write_history(
@@ -86,7 +91,7 @@ def write_history(
         import matplotlib.pyplot as plt
     except ImportError:
         return
-    params = [k for k in history[0] if k not in ("epoch", "sequence", "loss", "mapping_error_px")]
+    params = [k for k in history[0] if k not in NOT_PARAMETERS]
     fig, axes = plt.subplots(1, len(params), figsize=(3 * len(params), 2.6), squeeze=False)
     for axis, name in zip(axes[0], params, strict=True):
         for sequence in names:
@@ -101,6 +106,30 @@ def write_history(
     axes[0][0].legend(fontsize="small")
     fig.tight_layout()
     fig.savefig(os.path.join(out, "intrinsics.png"), dpi=100)
+    plt.close(fig)
+    if "guard_px" in history[0]:
+        _draw_guard(plt, out, history, names)
+
+
+def _draw_guard(plt, out: str, history: list[dict], names: list[str]) -> None:
+    """OUT/guard.png: the guard's error (held-out tracks, no reference) beside the mapping
+    error (against the reference, where there is one), per epoch."""
+    fig, axes = plt.subplots(1, 2, figsize=(7, 2.6), squeeze=False)
+    for sequence in names:
+        rows = [r for r in history if r["sequence"] == sequence and "guard_px" in r]
+        axes[0][0].plot([r["epoch"] for r in rows], [r["guard_px"] for r in rows], marker=".")
+        scored = [r for r in rows if "mapping_error_px" in r]
+        if scored:
+            axes[0][1].plot(
+                [r["epoch"] for r in scored], [r["mapping_error_px"] for r in scored], marker="."
+            )
+    axes[0][0].set_title("guard: held-out reprojection, px")
+    axes[0][1].set_title("mapping error, px")
+    for axis in axes[0]:
+        axis.set_xlabel("epoch")
+        axis.set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(os.path.join(out, "guard.png"), dpi=100)
     plt.close(fig)
 
 
@@ -135,7 +164,8 @@ def write_report(out: str, report: dict) -> None:
 
 
 def print_summary(report: dict, learned: dict[str, CameraModel]) -> None:
-    """The learned camera of each sequence, its reference and the mapping error."""
+    """The learned camera of each sequence, its reference and the mapping error (of the
+    camera the learned stage started from and of the one written)."""
     for name, entry in report["sequences"].items():
         print(f"{name}: learned   {describe(learned[name])}")
         if "reference" in entry:
@@ -143,5 +173,19 @@ def print_summary(report: dict, learned: dict[str, CameraModel]) -> None:
                 f"{name}: reference "
                 + " ".join(f"{k}={v:.4g}" for k, v in entry["reference"].items())
             )
+        start = report.get("start", {}).get(name, {})
         if "mapping_error_px" in entry:
-            print(f"{name}: mapping error {entry['mapping_error_px']:.3f} px")
+            before = start.get("mapping_error_px")
+            print(
+                f"{name}: mapping error {entry['mapping_error_px']:.3f} px"
+                + (f" (the learned stage started at {before:.3f} px)" if before is not None else "")
+            )
+        if name in report.get("guard", {}):
+            guard = report["guard"][name]
+            final = report["final_learned"][name].get("mapping_error_px")
+            print(
+                f"{name}: the guard kept epoch {guard['kept_epoch']} (held-out reprojection "
+                f"{guard['guard_px']:.4f} px, {start.get('guard_px', float('nan')):.4f} px at "
+                "the start)"
+                + (f"; the last epoch's camera was {final:.3f} px off" if final is not None else "")
+            )

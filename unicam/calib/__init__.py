@@ -26,6 +26,7 @@ from .pipeline import (
     TooFewFrames,
     TooLittleTexture,
     calibrate,
+    calibrate_tracks,
     size_guess,
 )
 from .tracks import TrackerOptions, Tracks, track
@@ -47,6 +48,7 @@ __all__ = [
     "Tracks",
     "adjust",
     "calibrate",
+    "calibrate_tracks",
     "intrinsics_covariance",
     "open_frames",
     "size_guess",

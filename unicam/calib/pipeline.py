@@ -63,6 +63,7 @@ __all__ = [
     "TooFewFrames",
     "TooLittleTexture",
     "calibrate",
+    "calibrate_tracks",
     "mapping_jacobian",
     "size_guess",
 ]
@@ -1065,6 +1066,49 @@ def calibrate(
     log = log or (lambda text: None)
     with _Threads(options.threads):
         return _calibrate(_as_frames(frames), model, options, log)
+
+
+def calibrate_tracks(
+    tracks: Tracks,
+    model: type[CameraModel] | str,
+    *,
+    options: CalibrationOptions | None = None,
+    log: Callable[[str], None] | None = None,
+) -> Calibration:
+    """``calibrate`` from tracks already made (``track``), e.g. a subset of them
+    (``Tracks.subset``) with the rest held out to check the result on tracks it did not fit.
+
+    Args:
+        tracks: the tracks (``unicam.calib.track``).
+        model: the camera model (a class or a registry name).
+        options: ``CalibrationOptions`` (its ``tracker`` is not used).
+        log: called with a line of text at each step.
+
+    Returns:
+        A ``Calibration`` (its ``report.timings["tracking"]`` is 0).
+
+    Raises:
+        CalibrationRefused: as ``calibrate``.
+
+    Example:
+        >>> import numpy as np
+        >>> from unicam import DS
+        >>> from unicam.synthetic import render_sequence
+        >>> truth = DS(70.0, 70.0, 63.5, 47.5, xi=-0.2, alpha=0.57, size=(128, 96))
+        >>> sequence = render_sequence(truth, frames=40, supersample=2, rotation=0.05)
+        >>> tracks = track(sequence.images[:, 0].numpy())
+        >>> kept = tracks.subset(tracks.track % 5 != 0)  # every fifth track held out
+        >>> result = calibrate_tracks(kept, "ds")
+        >>> result.tracks.count == kept.count
+        True
+    """
+    from .. import get_model
+
+    options = options or CalibrationOptions()
+    model = get_model(model) if isinstance(model, str) else model
+    log = log or (lambda text: None)
+    with _Threads(options.threads):
+        return _from_tracks(tracks, model, options, log, {"tracking": 0.0}, time.perf_counter())
 
 
 def _calibrate(frames, model, options: CalibrationOptions, log) -> Calibration:

@@ -1,0 +1,126 @@
+"""The trainer's default start (the geometric calibrator on the same frames) and its guard (the
+reprojection error of held-out tracks), end to end on a small synthetic sequence."""
+
+import csv
+import json
+import math
+import os
+
+import pytest
+import torch
+
+pytest.importorskip("kornia")
+pytest.importorskip("PIL")
+pytest.importorskip("cv2")
+
+from trainer_module import load_trainer  # noqa: E402
+from unicam import DS, io  # noqa: E402
+from unicam.convert import mapping_error  # noqa: E402
+from unicam.synthetic import render_sequence, write_euroc  # noqa: E402
+
+TRUTH = DS(70.0, 70.0, 63.5, 47.5, xi=-0.2, alpha=0.57, size=(128, 96))
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="module")
+def sequence(tmp_path_factory):
+    """40 frames of the room through a DS camera that rotates about all axes (the calibrator's
+    own doctest sequence), in EuRoC layout with the truth as its calibration.json."""
+    root = tmp_path_factory.mktemp("data") / "DS_room"
+    write_euroc(render_sequence(TRUTH, frames=40, supersample=2, rotation=0.05), root)
+    return str(root)
+
+
+def test_default_start_is_the_calibrator_and_the_guard_keeps_its_best(sequence, tmp_path):
+    """The default path (--init geometry, the guard on): the learned stage starts from the
+    calibrator's camera, every epoch's guard error is logged, and the camera written is the
+    one of the lowest guard error over the start and every epoch (so it is never rated worse
+    than the start); report.json holds the start's and the end's mapping errors."""
+    trainer = load_trainer()
+    reference = os.path.join(sequence, "mav0", "cam0", "calibration.json")
+    argv = [
+        "--model", "ds", "--data", sequence, "--reference", reference, "--size", "128x96",
+        "--epochs", "3", "--warmup-epochs", "1", "--steps-per-epoch", "3", "--batch-size", "2",
+        "--width", "8", "--lr-intrinsics", "5e-2", "--refine-lr-scale", "1", "--quiet",
+        "--out", str(tmp_path),
+    ]  # fmt: skip
+    report = trainer.train(argv)
+    name = "DS_room"
+    start = report["start"][name]
+    assert report["init"] == "geometry" and start["geometry"]["keyframes"] >= 6
+    assert start["geometry"]["held_out_tracks"] > 20
+    assert start["mapping_error_px"] < 0.3  # the calibrator's camera, not the size guess (17 px)
+    with open(tmp_path / "intrinsics.csv") as file:
+        rows = list(csv.DictReader(file))
+    assert [int(r["epoch"]) for r in rows] == [1, 2, 3]
+    guard = [start["guard_px"]] + [float(r["guard_px"]) for r in rows]
+    assert all(math.isfinite(g) and g > 0 for g in guard)
+    # the first epoch is the warm-up: the camera (and so its guard error) has not moved
+    assert float(rows[0]["guard_px"]) == pytest.approx(start["guard_px"], rel=1e-6)
+    best = min(range(len(guard)), key=guard.__getitem__)
+    assert report["guard"][name] == {"kept_epoch": best, "guard_px": guard[best]}
+    # the camera written is that epoch's (the start's for epoch 0)
+    written = io.load(str(tmp_path / "calibration.json"))
+    written = written[0] if isinstance(written, list) else written
+    if best == 0:
+        expected = list(start["parameters"].values())
+    else:
+        expected = [float(rows[best - 1][n]) for n in DS.param_names]
+    assert written.params.tolist() == pytest.approx(expected, rel=1e-9)
+    entry = report["sequences"][name]
+    assert entry["mapping_error_px"] == pytest.approx(float(mapping_error(written, TRUTH)), 1e-6)
+    # the learned stage moved (a large rate on purpose), and the last epoch's camera is reported
+    assert report["final_learned"][name]["parameters"] != start["parameters"]
+    with open(tmp_path / "report.json") as file:
+        assert json.load(file)["guard"] == report["guard"]
+
+
+def test_the_guard_rates_the_true_camera_best(sequence):
+    """The guard's error is smallest at the truth and grows as the focal length (and with it
+    the mapping error) moves away from it, either way: it sees the drift with no reference."""
+    trainer = load_trainer()
+    from selfcalib.geometry import start_from_geometry
+
+    frames = trainer.load_sequence(sequence, (128, 96), None)
+    found = start_from_geometry(frames, DS)
+    assert found.refused is None and found.guard is not None
+    assert float(mapping_error(found.camera, TRUTH)) < 0.3
+    errors = {}
+    for factor in (0.9, 0.97, 1.0, 1.03, 1.1):
+        params = TRUTH.params.clone()
+        params[:2] *= factor
+        errors[factor] = found.guard.error(DS.from_params(params, TRUTH.size))[0]
+    assert errors[0.9] > errors[0.97] > errors[1.0] < errors[1.03] < errors[1.1]
+    assert found.guard.start_error < errors[0.97] and found.guard.start_error < errors[1.03]
+    with pytest.raises(TypeError, match="holds a ds camera"):
+        from unicam import UCM
+
+        found.guard.error(UCM(70.0, 70.0, 63.5, 47.5, 0.6, size=(128, 96)))
+
+
+def test_pair_poses_chain_and_mirror():
+    """Per-frame pose parameters: the pose from target t to t + gap is the inverse of the pose
+    from target t + gap back to t, and a flipped sample gets the mirrored pose M T M."""
+    trainer = load_trainer()
+    torch.manual_seed(0)
+    poses = trainer.networks.PairPoses(12, gap=2)
+    with torch.no_grad():
+        poses.motion.normal_(0, 0.1)
+    targets = torch.tensor([2, 5, 7])
+    no_flip = torch.zeros(3, dtype=torch.bool)
+    _, forward = poses(targets, no_flip)
+    backward, _ = poses(targets + 2, no_flip)
+    eye = torch.eye(4).expand(3, 4, 4)
+    assert torch.allclose(backward @ forward, eye, atol=1e-5)
+    M = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0]))
+    flipped = poses(targets, torch.tensor([True, False, True]))
+    plain = poses(targets, no_flip)
+    for a, b in zip(flipped, plain, strict=True):
+        assert torch.allclose(a[[0, 2]], M @ b[[0, 2]] @ M) and torch.equal(a[1], b[1])
