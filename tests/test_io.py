@@ -106,7 +106,7 @@ FORMAT_MODELS = {
     "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei"],
     "colmap": ["pinhole", "radtan", "kb4", "eucm"],
     "colmap-bin": ["pinhole", "radtan", "kb4", "eucm"],
-    "camodocal": ["pinhole", "radtan", "kb4"],
+    "camodocal": ["pinhole", "radtan", "kb4", "mei"],
     "orbslam3": ["pinhole", "radtan", "kb4"],
     "ros": ["pinhole", "radtan", "kb4"],
     "nerfstudio": ["pinhole", "radtan", "kb4"],

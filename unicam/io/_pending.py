@@ -19,12 +19,6 @@ _ZERO = 0.0
 _FOCAL = ("fx", "fy", "cx", "cy")
 
 PENDING: dict[str, tuple[FileForm, ...]] = {
-    # Mei: fx, fy, cx, cy, xi, k1, k2, p1, p2 (UCM in xi form, radtan on the normalised plane)
-    "mei": (
-        # Kalibr omni: intrinsics [xi, gamma1, gamma2, u0, v0] = (xi, fx, fy, cx, cy)
-        FileForm("kalibr", ("omni", "radtan"), ("xi", *_FOCAL), ("k1", "k2", "p1", "p2")),
-        FileForm("camodocal", ("MEI",), ("xi", "k1", "k2", "p1", "p2", *_FOCAL)),
-    ),
     # OpenCV's full model: fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4
     "opencv": (
         FileForm(

@@ -90,6 +90,9 @@ class Mei(CameraModel):
             ("xi", "fx", "fy", "cx", "cy"),
             ("k1", "k2", "p1", "p2"),
         ),
+        # camodocal's MEI: mirror_parameters xi, distortion k1 k2 p1 p2, projection gamma1
+        # gamma2 u0 v0
+        FileForm("camodocal", ("MEI",), ("xi", "k1", "k2", "p1", "p2", "fx", "fy", "cx", "cy")),
     )
     special_cases = (SpecialCase("radtan", {"xi": 0.0}),)
 
