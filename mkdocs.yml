@@ -33,6 +33,7 @@ nav:
       - Kannala-Brandt (KB4): models/kb4.md
       - Radial-tangential (RadTan): models/radtan.md
       - Mei (omni-radtan): models/mei.md
+      - OpenCV (full model): models/opencv.md
       - Panoramic projections: models/panoramic.md
   - Tutorials:
       - Rectifying a fisheye image for OpenCV: tutorials/rectification.md

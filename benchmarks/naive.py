@@ -24,6 +24,7 @@ import torch.nn.functional as F
 # 750 px), the accuracy unicam's solver delivers, so the two are timed for the same answer.
 KB4_ITERATIONS = 10
 RADTAN_ITERATIONS = 13
+OPENCV_ITERATIONS = 20  # the rational terms converge more slowly: 20 steps reach 1e-9 at EuRoC
 
 
 def _w1(alpha):
@@ -203,6 +204,36 @@ def mei_unproject(params, pixels):
     return rays, 1 + (1 - xi**2) * r2 > 0
 
 
+def _opencv_distort(k, x, y):
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = k
+    r2 = x**2 + y**2
+    radial = (1 + k1 * r2 + k2 * r2**2 + k3 * r2**3) / (1 + k4 * r2 + k5 * r2**2 + k6 * r2**3)
+    mx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x**2) + s1 * r2 + s2 * r2**2
+    my = y * radial + p1 * (r2 + 2 * y**2) + 2 * p2 * x * y + s3 * r2 + s4 * r2**2
+    return mx, my, radial
+
+
+def opencv_project(params, points):
+    fx, fy, cx, cy, *k = params
+    x = points[..., 0] / points[..., 2]
+    y = points[..., 1] / points[..., 2]
+    mx, my, _ = _opencv_distort(k, x, y)
+    return torch.stack([fx * mx + cx, fy * my + cy], dim=-1), points[..., 2] > 0
+
+
+def opencv_unproject(params, pixels):
+    fx, fy, cx, cy, *k = params
+    x0 = (pixels[..., 0] - cx) / fx
+    y0 = (pixels[..., 1] - cy) / fy
+    x, y = x0, y0
+    for _ in range(OPENCV_ITERATIONS):  # cv2.undistortPoints' fixed-point iteration
+        mx, my, radial = _opencv_distort(k, x, y)
+        x = (x0 - (mx - x * radial)) / radial
+        y = (y0 - (my - y * radial)) / radial
+    rays = F.normalize(torch.stack([x, y, torch.ones_like(x)], dim=-1), dim=-1)
+    return rays, torch.ones_like(x, dtype=torch.bool)
+
+
 # model name -> (project, unproject)
 NAIVE = {
     "pinhole": (pinhole_project, pinhole_unproject),
@@ -212,4 +243,5 @@ NAIVE = {
     "kb4": (kb4_project, kb4_unproject),
     "radtan": (radtan_project, radtan_unproject),
     "mei": (mei_project, mei_unproject),
+    "opencv": (opencv_project, opencv_unproject),
 }

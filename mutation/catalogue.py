@@ -53,6 +53,16 @@ TESTS: dict[str, tuple[str, ...]] = {
     "unicam/models/kb4.py": ("unicam/models/kb4.py", *_MODEL_TESTS),
     "unicam/models/radtan.py": ("unicam/models/radtan.py", *_MODEL_TESTS),
     "unicam/models/mei.py": ("unicam/models/mei.py", *_MODEL_TESTS, "tests/test_io.py"),
+    "unicam/models/opencv.py": (
+        "unicam/models/opencv.py",
+        *_MODEL_TESTS,
+        "tests/test_real_world_oracles.py",
+    ),
+    "unicam/distortion.py": (
+        "unicam/distortion.py",
+        *_MODEL_TESTS,
+        "tests/test_real_world_oracles.py",
+    ),
     "unicam/models/cylindrical.py": (
         "unicam/models/cylindrical.py",
         "tests/test_panoramic.py",
@@ -295,6 +305,30 @@ MUTATIONS: list[Mutation] = [
         "valid = valid",
         "Mei projection valid outside the disc where the distortion is one-to-one",
         first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
+    ),
+    M(
+        "distortion-prism-jacobian",
+        "unicam/distortion.py",
+        "j21 = 2 * xy * slope + 2 * p1 * x + 2 * p2 * y + x * gy",
+        "j21 = 2 * xy * slope + 2 * p1 * x + 2 * p2 * y + y * gy",
+        "The thin prism's Jacobian transposed (the implicit gradient and Newton's steps)",
+        first=("tests/test_gradients.py::test_gradcheck_unproject",),
+    ),
+    M(
+        "distortion-bound-no-prism",
+        "unicam/distortion.py",
+        "+ 2 * torch.sqrt(s1 * s1 + s3 * s3)",
+        "+ 0 * torch.sqrt(s1 * s1 + s3 * s3)",
+        "The disc ignores the thin prism terms",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
+    ),
+    M(
+        "opencv-rational-order",
+        "unicam/models/opencv.py",
+        "k1, numerator=(k1, k2, k3), denominator=(k4, k5, k6), tangential=(p1, p2),",
+        "k1, numerator=(k1, k2, k4), denominator=(k3, k5, k6), tangential=(p1, p2),",
+        "OpenCV's k3 and k4 swapped (numerator and denominator)",
+        first=("tests/test_real_world_oracles.py",),
     ),
     M(
         "cylindrical-unproject-range",

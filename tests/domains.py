@@ -22,6 +22,8 @@ from models_spec import (
     kb4_r2_max,
     mei_r2_along,
     mei_radius,
+    opencv_r2_along,
+    opencv_r_max,
     radtan_r2_along,
     radtan_r_max,
 )
@@ -72,6 +74,12 @@ def project_margin(name: str, params, points: Tensor, dtype: torch.dtype = F64) 
         xi, alpha = extra
         k = xi * d + z
         margin = _unified(alpha, k, _norm(x, y, k), abs(xi) * d + z.abs())
+    elif name == "opencv":
+        margin = z / torch.where(d > 0, d, 1.0)
+        r_max = min(opencv_r_max(*extra), torch.finfo(dtype).eps ** -0.5)
+        r = _norm(x, y) / torch.where(z > 0, z, 1.0)
+        inside = (r_max - r) / (r_max + r) if math.isfinite(r_max) else torch.ones_like(r)
+        margin = torch.minimum(margin, torch.where(z > 0, inside, margin))
     elif name == "mei":
         xi, *k = extra
         alpha = xi / (1 + xi)
@@ -136,8 +144,8 @@ def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
     if name == "kb4":
         r2_max = kb4_r2_max(*extra)
         return (r2_max * one - r2) / (r2_max * one + size2)
-    if name in ("radtan", "mei"):
-        along = radtan_r2_along if name == "radtan" else mei_r2_along
+    if name in ("radtan", "mei", "opencv"):
+        along = {"radtan": radtan_r2_along, "mei": mei_r2_along, "opencv": opencv_r2_along}[name]
         boundary = torch.from_numpy(
             np.asarray(along(*extra, torch.atan2(my, mx).numpy()), dtype=float)
         )

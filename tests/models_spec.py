@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, KB4, UCM, Mei, Pinhole, RadTan
+from unicam import DS, EUCM, KB4, UCM, Mei, OpenCV, Pinhole, RadTan
 
 F64 = torch.float64
 
@@ -208,6 +208,126 @@ def mei_r2_along(xi: float, *args) -> np.ndarray:
     return radtan_r2_along(*k, phi, r=mei_radius(xi, *k))
 
 
+# OpenCV's full model: rational radial, tangential, thin prism (the numpy formulas of OpenCV's
+# documentation). Its domain is the disc where the lower bound of the smallest eigenvalue of
+# the Jacobian's symmetric part, min(R, (r R)') - 6 |p| r - 2 r (|(s1, s3)| + 2 |(s2, s4)| r^2),
+# stays positive (and the denominator of R too): found here by sign changes on a dense grid.
+
+
+def opencv_distort(k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4, x, y):
+    s = x * x + y * y
+    radial = (1 + k1 * s + k2 * s**2 + k3 * s**3) / (1 + k4 * s + k5 * s**2 + k6 * s**3)
+    return (
+        x * radial + 2 * p1 * x * y + p2 * (s + 2 * x * x) + s1 * s + s2 * s * s,
+        y * radial + p1 * (s + 2 * y * y) + 2 * p2 * x * y + s3 * s + s4 * s * s,
+    )
+
+
+def _first_failure(g, cap=RADTAN_CAP) -> float:
+    """The first r in (0, cap] where g(r) <= 0, by a dense grid and bisection (inf if none)."""
+    r = np.concatenate(([0.0], np.geomspace(1e-4, cap, 200_001)))
+    bad = np.nonzero(g(r) <= 0)[0]
+    if not len(bad):
+        return math.inf
+    lo, hi = r[bad[0] - 1], r[bad[0]]
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if g(mid) > 0 else (lo, mid)
+    return hi
+
+
+def opencv_r_max(k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4) -> float:
+    def g(r):
+        s = r * r
+        numerator = 1 + k1 * s + k2 * s**2 + k3 * s**3
+        denominator = 1 + k4 * s + k5 * s**2 + k6 * s**3
+        with np.errstate(all="ignore"):
+            radial = numerator / denominator
+            d_numerator = k1 + 2 * k2 * s + 3 * k3 * s**2
+            d_denominator = k4 + 2 * k5 * s + 3 * k6 * s**2
+            d_radial = (d_numerator * denominator - numerator * d_denominator) / denominator**2
+            lean = (
+                r * (6 * math.hypot(p1, p2) + 2 * math.hypot(s1, s3))
+                + 4 * math.hypot(s2, s4) * r**3
+            )
+            bound = np.minimum(radial, radial + 2 * s * d_radial) - lean
+        return np.where(denominator > 0, bound, -1.0)
+
+    return _first_failure(g)
+
+
+def _boundary(distort, r, count=4096):
+    """The image of the circle of radius r under distort: angles psi and azimuths."""
+    psi = np.linspace(-math.pi, math.pi, count + 1)
+    mx, my = distort(r * np.cos(psi), r * np.sin(psi))
+    azimuth = np.unwrap(np.arctan2(my, mx))
+    assert np.all(np.diff(azimuth) > 0) and abs(azimuth[-1] - azimuth[0] - 2 * math.pi) < 1e-9
+    return psi, azimuth
+
+
+def image_r2_max(distort, r) -> float:
+    """The largest circle inside the image of the disc of radius r (inf for r >= the cap)."""
+    if r >= RADTAN_CAP:
+        return math.inf
+    psi, _ = _boundary(distort, r)
+    mx, my = distort(r * np.cos(psi), r * np.sin(psi))
+    return float((mx * mx + my * my).min())
+
+
+def image_r2_along(distort, r, phi) -> np.ndarray:
+    """The squared radius of the image of the disc of radius r along each azimuth phi."""
+    phi = np.asarray(phi, dtype=float)
+    if r >= RADTAN_CAP:
+        return np.full(phi.shape, math.inf)
+    psi, azimuth = _boundary(distort, r)
+    target = np.mod(phi - azimuth[0], 2 * math.pi) + azimuth[0]
+    index = np.clip(np.searchsorted(azimuth, target) - 1, 0, len(psi) - 2)
+    lo, hi = psi[index], psi[index + 1]
+
+    def azimuth_of(angle):
+        mx, my = distort(r * np.cos(angle), r * np.sin(angle))
+        return np.mod(np.arctan2(my, mx) - target + math.pi, 2 * math.pi) - math.pi
+
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        below = azimuth_of(mid) < 0
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    mx, my = distort(r * np.cos(lo), r * np.sin(lo))
+    return mx * mx + my * my
+
+
+def opencv_ends_before_a_pole(k) -> bool:
+    """Whether the domain ends where the map stops being one-to-one, not at a pole of R (where
+    the image runs off to infinity and a ring 1e-6 inside its edge is 1e17 px out, beyond what
+    a round trip can resolve); the pole's edge has its own test in test_real_world_oracles."""
+    r = opencv_r_max(*k)
+    if not math.isfinite(r):
+        return True
+    s = r * r
+    return 1 + k[5] * s + k[6] * s**2 + k[7] * s**3 > 0.1
+
+
+def opencv_half_angle(*k) -> float:
+    return math.atan(min(opencv_r_max(*k), RADTAN_CAP))
+
+
+def _opencv_disc(*k) -> float:
+    """The disc's radius; the cap where it ends at a pole of R (its image is then unbounded)."""
+    r = opencv_r_max(*k)
+    if not math.isfinite(r) or 1 + k[5] * r * r + k[6] * r**4 + k[7] * r**6 < 1e-6:
+        return RADTAN_CAP
+    return r
+
+
+def opencv_r2_max(*k) -> float:
+    return image_r2_max(lambda x, y: opencv_distort(*k, x, y), _opencv_disc(*k))
+
+
+def opencv_r2_along(*args) -> np.ndarray:
+    *k, phi = args
+    return image_r2_along(lambda x, y: opencv_distort(*k, x, y), _opencv_disc(*k), phi)
+
+
 @dataclass
 class Spec:
     model: type
@@ -368,6 +488,51 @@ SPECS.append(
             6.7297684030310243e-04,
         ),
         mei_r2_along,
+    )
+)
+SPECS.append(
+    Spec(
+        OpenCV,
+        # RadTan's ranges, and rational and thin prism terms of the size calibrations have (ROS
+        # calib8.ini: k4 = 0.54, k5 = -0.028); the denominator may vanish inside the range
+        lambda: st.tuples(
+            edgy(-0.5, 0.5, [0.0, -0.5, 0.5]),
+            edgy(-0.2, 0.2, [0.0, -0.2, 0.2]),
+            edgy(-0.005, 0.005, [0.0, -0.005, 0.005]),
+            edgy(-0.005, 0.005, [0.0, -0.005, 0.005]),
+            edgy(-0.05, 0.05, [0.0, -0.05, 0.05]),
+            edgy(-0.6, 0.6, [0.0, -0.6, 0.6]),
+            edgy(-0.1, 0.1, [0.0, -0.1, 0.1]),
+            edgy(-0.05, 0.05, [0.0, -0.05, 0.05]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+            edgy(-0.001, 0.001, [0.0, -0.001, 0.001]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+            edgy(-0.001, 0.001, [0.0, -0.001, 0.001]),
+        ).filter(opencv_ends_before_a_pole),
+        opencv_half_angle,
+        opencv_r2_max,
+        # EuRoC's sensor.yaml (radtan) with small rational and thin prism terms added, a
+        # synthetic camera whose domain covers its 752 x 480 image (ROS's rational calib8.ini
+        # folds inside its own bottom corners: the oracle tests use it)
+        (
+            458.654,
+            457.296,
+            367.215,
+            248.375,
+            -0.28340811,
+            0.07395907,
+            0.00019359,
+            1.76187114e-05,
+            0.01,
+            0.05,
+            0.01,
+            0.001,
+            2e-4,
+            -1e-4,
+            3e-4,
+            1e-4,
+        ),
+        opencv_r2_along,
     )
 )
 SPEC_IDS = [spec.name for spec in SPECS]

@@ -57,7 +57,7 @@ def test_naive_unprojection_gives_unicams_rays(spec):
     theirs, naive_valid = naive.NAIVE[spec.name][1](camera.params, pixels)
     assert valid.all() and naive_valid.all()
     # the iterative ones stop at float32 precision (benchmarks/naive.py says why)
-    tolerance = 1e-7 if spec.name in ("kb4", "radtan", "mei") else 1e-12
+    tolerance = 1e-7 if spec.name in ("kb4", "radtan", "mei", "opencv") else 1e-12
     torch.testing.assert_close(theirs, ours, rtol=0, atol=tolerance)
 
 
@@ -66,6 +66,7 @@ def test_naive_gradients_are_unicams(spec, monkeypatch):
     # iterated to float64 convergence: differentiated through, a partly converged fixed
     # point has partly converged derivatives
     monkeypatch.setattr(naive, "RADTAN_ITERATIONS", 40)
+    monkeypatch.setattr(naive, "OPENCV_ITERATIONS", 60)
     camera, pixels, points = scene(spec)
     params = camera.params.clone().requires_grad_(True)
     ours = spec.model.from_params(params)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from unicam import DS, EUCM, MODELS, UCM, Mei, Pinhole, RadTan
+from unicam import DS, EUCM, MODELS, UCM, Mei, OpenCV, Pinhole, RadTan
 from unicam.convert import (
     EMBEDDINGS,
     convert,
@@ -46,6 +46,20 @@ SOURCES = {
         size=SIZE,
         dtype=F64,
     ),  # fmt: skip
+    # no rational and prism terms: the OpenCV cameras that are RadTan (EuRoC's distortion)
+    "opencv": OpenCV(
+        458.654,
+        457.296,
+        367.215,
+        248.375,
+        -0.28340811,
+        0.07395907,
+        0.00019359,
+        1.76187114e-05,
+        *[0.0] * 8,
+        size=SIZE,
+        dtype=F64,
+    ),  # fmt: skip
 }
 
 
@@ -77,7 +91,7 @@ def test_exact_embeddings_give_the_same_pixels(source, target):
     assert torch.equal(va, vb)
     # Mei's xi = 0 is RadTan's formula in another order (through UCM's reciprocal of z): the
     # roundings differ by an ulp, which the quintic term carries to pixels 1e16 px out
-    rtol = 1e-14 if "mei" in (source, target) else 0.0
+    rtol = 1e-14 if {"mei", "opencv"} & {source, target} else 0.0
     torch.testing.assert_close(a[va], b[vb], rtol=rtol, atol=1e-9)
 
 

@@ -40,11 +40,24 @@ EDGE_EXTRAS = {
         (2.001096742981025, 0.26251514138713067, -0.8542295909903589, 0.005012, 0.000396),
         (0.5, -0.5, -0.2, 0.005, 0.005),
     ],
+    # RadTan, ROS's rational calib8.ini, thin prism only, a denominator that vanishes at
+    # r = 1 / sqrt(0.6), and everything strong
+    "opencv": [
+        (0.0,) * 12,
+        (0.189544, -0.018229, -0.00063, 5.4e-05, -0.000212, 0.543582, -0.027892, 0.0, 0, 0, 0, 0),
+        (0.0,) * 8 + (0.002, 0.001, -0.002, 0.001),
+        (0.0,) * 5 + (-0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+        (-0.5, -0.2, 0.005, 0.005, 0.05, 0.6, 0.1, 0.05, 0.002, 0.001, 0.002, 0.001),
+    ],
 }
 
 # RadTan's quintic term makes pixels 1e7 px out at 87 degrees, where finite differences drown
 # in rounding; sample it up to a normalised radius of 3, as the unprojection check does.
-PROJECT_GRADCHECK_LIMIT = {"radtan": math.atan(3.0), "mei": math.atan(3.0)}
+PROJECT_GRADCHECK_LIMIT = {
+    "radtan": math.atan(3.0),
+    "mei": math.atan(3.0),
+    "opencv": math.atan(3.0),
+}
 
 # The origin, the axes both ways, points just either side of z = 0, tiny and large points.
 EDGE_POINTS = torch.tensor(

@@ -95,6 +95,28 @@ EXAMPLES = {
         ),
         (848, 800),
     ),
+    # ROS camera_calibration_parsers' rational calib8.ini, with thin prism terms added
+    "opencv": (
+        (
+            369.344588,
+            367.15433,
+            320.739078,
+            203.59245,
+            0.189544,
+            -0.018229,
+            -0.00063,
+            5.4e-05,
+            -0.000212,
+            0.543582,
+            -0.027892,
+            0.0,
+            0.0012,
+            -0.0003,
+            0.0007,
+            0.0001,
+        ),
+        (640, 480),
+    ),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),

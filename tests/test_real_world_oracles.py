@@ -2,6 +2,9 @@
 
 - Mei: OpenCV's ``cv2.omnidir.projectPoints`` with ``D = [k1, k2, p1, p2]`` (opencv-contrib);
   its ``undistortPoints`` where its answer is a solution inside the domain.
+- OpenCV's full model: ``cv2.projectPoints`` with the 12-coefficient distortion vector, and
+  COLMAP's FULL_OPENCV and OPENCV cameras (pycolmap 4.2.1's own pixels and rays, in
+  tests/data/colmap/).
 
 Each comparison runs over hypothesis-drawn parameters (the Spec's strategies) and points all
 around the camera; the oracle is compared where unicam's mask says the model is defined
@@ -10,14 +13,18 @@ around the camera; the oracle is compared where unicam's mask says the model is 
 
 from __future__ import annotations
 
+import json
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models_spec import F64, SPECS, linear_params, mei_half_angle
-from unicam import Mei
+from models_spec import F64, SPECS, linear_params, mei_half_angle, opencv_half_angle
+from unicam import Mei, OpenCV, RadTan
 
 cv2 = pytest.importorskip("cv2")
 
@@ -150,3 +157,127 @@ def test_mei_special_cases_are_radtan_and_ucm():
         b, vb = ucm.unproject(pixels)
         assert torch.equal(va, vb) and (xi <= 1 or 0 < va.double().mean() < 1)
         torch.testing.assert_close(a[va], b[vb], rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------------------------------------------------------
+# COLMAP's own numbers (tests/data/colmap/, computed by pycolmap 4.2.1)
+
+COLMAP = json.loads(
+    (Path(__file__).parent / "data" / "colmap" / "oracle_projections.json").read_text()
+)
+
+
+def colmap_row(model):
+    return next(c for c in COLMAP["cameras"] if c["model"] == model)
+
+
+def colmap_pairs(row, kind):
+    """(inputs, outputs) of the row's ``project`` or ``unproject`` entries COLMAP answered,
+    pixels moved to unicam's convention (COLMAP's top-left pixel centre is (0.5, 0.5))."""
+    key_in, key_out = ("point", "pixel") if kind == "project" else ("pixel", "ray")
+    entries = [e for e in row[kind] if e[key_out] is not None]
+    inputs = torch.tensor([e[key_in] for e in entries], dtype=F64)
+    outputs = torch.tensor([e[key_out] for e in entries], dtype=F64)
+    if kind == "project":
+        outputs = outputs - 0.5
+    else:
+        inputs = inputs - 0.5
+        outputs = outputs / outputs.norm(dim=-1, keepdim=True)
+    return inputs, outputs
+
+
+def unicam_params(row, extra_zeros=0):
+    fx, fy, cx, cy, *extra = row["params"]
+    return [fx, fy, cx - 0.5, cy - 0.5, *extra, *[0.0] * extra_zeros]
+
+
+# ------------------------------------------------------------------------------------------------
+# OpenCV's full model against cv2.projectPoints and COLMAP's FULL_OPENCV
+
+OPENCV_SPEC = next(spec for spec in SPECS if spec.model is OpenCV)
+
+
+@settings(max_examples=40, deadline=None)
+@given(data=st.data(), linear=linear_params, seed=seeds)
+def test_opencv_projects_as_cv2_project_points(data, linear, seed):
+    """The 12-coefficient distortion vector (CALIB_RATIONAL_MODEL | CALIB_THIN_PRISM_MODEL
+    layout: k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4) is unicam's parameter order."""
+    extra = data.draw(OPENCV_SPEC.extra(), label="extra")
+    camera = OpenCV(*linear, *extra, dtype=F64)
+    points = points_around(seed)
+    pixels, valid = camera.project(points)
+    expected, _ = cv2.projectPoints(
+        points.numpy(), np.zeros(3), np.zeros(3), matrix(linear), np.array(extra, dtype=np.float64)
+    )
+    expected = torch.from_numpy(expected.reshape(-1, 2))
+    error = ((pixels - expected).abs() / pixel_scale(expected))[valid]
+    assert error.numel() == 0 or float(error.max()) < 1e-12
+    front = points[:, 2] > 0
+    theta = torch.atan2(points[:, :2].norm(dim=-1), points[:, 2])
+    assert valid[front & (theta < 0.99 * opencv_half_angle(*extra))].all()
+    assert not valid[~front].any()
+
+
+def test_opencv_agrees_with_colmap_full_opencv_and_opencv():
+    """COLMAP's FULL_OPENCV (ROS's rational calib8.ini) and OPENCV (EuRoC) rows: pixels to
+    1e-9 px, rays to 1e-12, where unicam's domain holds (calib8.ini folds inside its bottom
+    corners: COLMAP's rays there come from past the fold and do not project back)."""
+    for model, zeros in (("FULL_OPENCV", 4), ("OPENCV", 8)):
+        row = colmap_row(model)
+        camera = OpenCV(*unicam_params(row, zeros), dtype=F64)
+        points, expected = colmap_pairs(row, "project")
+        pixels, valid = camera.project(points)
+        assert valid.double().mean() > 0.5 and (model == "FULL_OPENCV" or valid.all())
+        # relative: EuRoC's quintic term puts points near 90 degrees 1e10 px out
+        error = (pixels[valid] - expected[valid]).abs() / pixel_scale(expected[valid])
+        assert float(error.max()) < 1e-13
+        pixels, expected = colmap_pairs(row, "unproject")
+        rays, valid = camera.unproject(pixels)
+        assert valid.double().mean() > 0.8 and (model == "FULL_OPENCV" or valid.all())
+        # COLMAP's iterative undistortion stops at its own tolerance (1.9e-11 seen): the rays
+        # agree to 1e-10, and unicam's come back to the pixel at least as closely as COLMAP's
+        assert float((rays[valid] - expected[valid]).abs().max()) < 1e-10
+        ours, _ = camera.project(rays[valid])
+        theirs, _ = camera.project(expected[valid])
+        ours = (ours - pixels[valid]).abs().amax(-1)
+        theirs = (theirs - pixels[valid]).abs().amax(-1)
+        assert (ours <= theirs + 1e-12).all() and float(ours.max()) < 1e-10
+        # and where unicam says invalid, COLMAP's ray does not come back to the pixel
+        back, _ = camera.project(expected[~valid])
+        assert ((back - pixels[~valid]).abs().amax(-1) > 1e-3).all()
+
+
+def test_opencv_special_case_is_radtan():
+    g = torch.Generator().manual_seed(0)
+    points = torch.randn(5000, 3, dtype=F64, generator=g)
+    for k in ((-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05), (-0.5, 0.0, 0.005, 0.0)):
+        opencv = OpenCV(458.654, 457.296, 367.215, 248.375, *k, *[0.0] * 8, dtype=F64)
+        radtan = RadTan(458.654, 457.296, 367.215, 248.375, *k, dtype=F64)
+        a, va = opencv.project(points)
+        b, vb = radtan.project(points)
+        assert torch.equal(va, vb) and va.any()
+        torch.testing.assert_close(a[va], b[vb], rtol=1e-14, atol=1e-9)
+        pixels = torch.rand(5000, 2, dtype=F64, generator=g) * 2000 - 600
+        a, va = opencv.unproject(pixels)
+        b, vb = radtan.unproject(pixels)
+        assert (va != vb).double().mean() < 1e-3
+        torch.testing.assert_close(a[va & vb], b[va & vb], rtol=0, atol=1e-12)
+
+
+def test_opencv_domain_ending_at_a_pole():
+    """k4 = -0.6 puts a pole of R at r = 1 / sqrt(0.6): the disc ends there, its image is the
+    whole plane, every pixel unprojects inside it and round-trips; points past it are invalid."""
+    camera = OpenCV(300.0, 300.0, 320.0, 240.0, *[0.0] * 5, -0.6, *[0.0] * 6, dtype=F64)
+    pole = 1 / math.sqrt(0.6)
+    r = torch.tensor([0.5, 0.9, 0.999, 0.999999, 1.000001, 1.5], dtype=F64) * pole
+    points = torch.stack((r, torch.zeros_like(r), torch.ones_like(r)), -1)
+    pixels, valid = camera.project(points)
+    assert valid.tolist() == [True, True, True, True, False, False]
+    rays, ray_valid = camera.unproject(pixels[valid])
+    assert ray_valid.all()
+    torch.testing.assert_close(rays, points[valid] / points[valid].norm(dim=-1, keepdim=True))
+    far = torch.tensor([[320.0 + 3e3, 240.0], [320.0, 240.0 - 3e5]], dtype=F64)
+    rays, ray_valid = camera.unproject(far)
+    assert ray_valid.all()
+    again, _ = camera.project(rays)
+    torch.testing.assert_close(again, far, rtol=1e-9, atol=0)

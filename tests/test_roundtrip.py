@@ -242,8 +242,9 @@ def test_ucm_mask_is_tighter_than_basalt():
 
 @pytest.mark.parametrize("spec", SPECS, ids=SPEC_IDS)
 def test_float32_round_trip_on_the_reference_calibration(spec):
-    camera = spec.model(*spec.euroc, dtype=torch.float32, size=(752, 480))
-    u, v = torch.meshgrid(torch.arange(0, 752, 7.0), torch.arange(0, 480, 7.0), indexing="xy")
+    width, height = 752, 480
+    camera = spec.model(*spec.euroc, dtype=torch.float32, size=(width, height))
+    u, v = torch.meshgrid(torch.arange(0, width, 7.0), torch.arange(0, height, 7.0), indexing="xy")
     pixels = torch.stack((u, v), -1)
     rays, valid = camera.unproject(pixels)
     assert valid.all()

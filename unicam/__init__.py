@@ -11,7 +11,7 @@ Example:
 """
 
 # The submodules, so that `import unicam` is enough for unicam.io.load, unicam.rectify, ...
-from . import convert, functional, geometry, io, learn, rectify, solver, synthetic, warp
+from . import convert, distortion, functional, geometry, io, learn, rectify, solver, synthetic, warp
 from .base import Bound, CameraModel, FileForm, SpecialCase
 from .models import (
     DS,
@@ -22,6 +22,7 @@ from .models import (
     Cylindrical,
     Equirectangular,
     Mei,
+    OpenCV,
     Pinhole,
     RadTan,
     get_model,
@@ -37,6 +38,7 @@ __all__ = [
     "KB4",
     "MODELS",
     "Mei",
+    "OpenCV",
     "UCM",
     "Bound",
     "CameraModel",
@@ -46,6 +48,7 @@ __all__ = [
     "SpecialCase",
     "get_model",
     "convert",
+    "distortion",
     "functional",
     "geometry",
     "io",

@@ -21,7 +21,7 @@ What a new model needs (tests/test_registry.py checks every point for every mode
 Example:
     >>> from unicam import MODELS
     >>> sorted(MODELS)
-    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'kb4', 'mei', 'pinhole', 'radtan', 'ucm']
+    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'ucm']
     >>> MODELS["eucm"].param_names
     ('fx', 'fy', 'cx', 'cy', 'alpha', 'beta')
 """
@@ -35,6 +35,7 @@ from .equirectangular import Equirectangular
 from .eucm import EUCM
 from .kb4 import KB4
 from .mei import Mei
+from .opencv import OpenCV
 from .pinhole import Pinhole
 from .radtan import RadTan
 from .ucm import UCM
@@ -47,6 +48,7 @@ _REGISTERED = (
     KB4,
     RadTan,
     Mei,
+    OpenCV,
     Equirectangular,
     Cylindrical,
 )
@@ -89,6 +91,7 @@ __all__ = [
     "Cylindrical",
     "Equirectangular",
     "Mei",
+    "OpenCV",
     "Pinhole",
     "RadTan",
     "get_model",
