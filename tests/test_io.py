@@ -95,6 +95,28 @@ EXAMPLES = {
         ),
         (848, 800),
     ),
+    # ROS camera_calibration_parsers' rational calib8.ini, with thin prism terms added
+    "opencv": (
+        (
+            369.344588,
+            367.15433,
+            320.739078,
+            203.59245,
+            0.189544,
+            -0.018229,
+            -0.00063,
+            5.4e-05,
+            -0.000212,
+            0.543582,
+            -0.027892,
+            0.0,
+            0.0012,
+            -0.0003,
+            0.0007,
+            0.0001,
+        ),
+        (640, 480),
+    ),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),
@@ -104,12 +126,12 @@ FORMAT_MODELS = {
     "unicam": sorted(set(EXAMPLES) | set(unicam.MODELS)),
     "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4"],
     "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei"],
-    "colmap": ["pinhole", "radtan", "kb4", "eucm"],
-    "colmap-bin": ["pinhole", "radtan", "kb4", "eucm"],
+    "colmap": ["pinhole", "radtan", "kb4", "eucm", "opencv"],
+    "colmap-bin": ["pinhole", "radtan", "kb4", "eucm", "opencv"],
     "camodocal": ["pinhole", "radtan", "kb4", "mei"],
-    "orbslam3": ["pinhole", "radtan", "kb4"],
-    "ros": ["pinhole", "radtan", "kb4"],
-    "nerfstudio": ["pinhole", "radtan", "kb4"],
+    "orbslam3": ["pinhole", "radtan", "kb4", "opencv"],
+    "ros": ["pinhole", "radtan", "kb4", "opencv"],
+    "nerfstudio": ["pinhole", "radtan", "kb4", "opencv"],
 }
 # the formats that hold one camera a file
 SINGLE = ("camodocal", "ros")
@@ -136,13 +158,28 @@ def same(a: unicam.CameraModel, b: unicam.CameraModel, rtol: float = 0.0) -> Non
     torch.testing.assert_close(b.params, a.params.to(F64), rtol=rtol, atol=0.0)
 
 
+def holdable(camera, format):
+    """``camera`` with the parameters its model's first form in ``format`` fixes set to their
+    values (COLMAP's FULL_OPENCV has no thin-prism terms: they must be 0 to be written)."""
+    format = format.removesuffix("-bin")
+    forms = [form for form in type(camera).files if form.format == format]
+    names = type(camera).param_names
+    fixed = {n: v for n, v in (forms[0].fixed if forms else {}).items() if n in names}
+    if not fixed:
+        return camera
+    params = camera.params.clone()
+    for name, value in fixed.items():
+        params[..., names.index(name)] = value
+    return type(camera).from_params(params, camera.size)
+
+
 # ------------------------------------------------------------------------------------------------
 # round trips
 
 
 @pytest.mark.parametrize(("format", "name"), ROUND_TRIPS, ids=[f"{f}-{m}" for f, m in ROUND_TRIPS])
 def test_round_trip(tmp_path, format, name):
-    camera = example(name)
+    camera = holdable(example(name), format)
     path = tmp_path / "calib.txt"  # the extension says nothing: the content tells the format
     io.save(path, camera, format=format)
     loaded = io.load(path)
@@ -150,7 +187,7 @@ def test_round_trip(tmp_path, format, name):
     rtol = 1e-14 if (format, name) == ("kalibr", "ucm") else 0.0
     same(camera, loaded, rtol)
 
-    pair = [camera, example(name, flip=True)]
+    pair = [camera, holdable(example(name, flip=True), format)]
     if format in SINGLE:
         with pytest.raises(ValueError, match="holds one camera, got 2"):
             io.save(path, pair, format=format)

@@ -119,8 +119,8 @@ EXPECTED = {
     "nerfstudio/constructed_nerfstudio_docs_per_frame.json": ("radtan", "radtan"),
     "colmap/colmap__doc__format.rst__cameras.txt": ("pinhole", "pinhole", "radtan"),
     # the whole file or nothing: refused at its first camera unicam cannot read
-    "colmap/generated_cameras.txt": "FULL_OPENCV needs unicam model 'opencv'|SIMPLE_DIVISION",
-    "colmap/generated_cameras.bin": "FULL_OPENCV needs unicam model 'opencv'|SIMPLE_DIVISION",
+    "colmap/generated_cameras.txt": "(FULL_OPENCV needs unicam model 'opencv'|FOV needs unicam model 'fov'|SIMPLE_DIVISION)",
+    "colmap/generated_cameras.bin": "(FULL_OPENCV needs unicam model 'opencv'|FOV needs unicam model 'fov'|SIMPLE_DIVISION)",
 }
 LOADED = {f: m for f, m in EXPECTED.items() if isinstance(m, tuple)}
 REFUSED = {f: m for f, m in EXPECTED.items() if isinstance(m, str)}

@@ -162,7 +162,7 @@ def test_io_writes_and_reads_every_declared_model(tmp_path, format):
     # the tests' own list is written by hand: a model that declares a form it lacks fails
     assert sorted(test_io.FORMAT_MODELS[format]) == sorted(_declared(format))
     for name in _declared(format):
-        camera = _example(MODELS[name])
+        camera = test_io.holdable(_example(MODELS[name]), format)
         path = tmp_path / f"{name}.{format}"
         io.save(path, camera, format=format)
         loaded = io.load(path)

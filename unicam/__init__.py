@@ -13,6 +13,7 @@ Example:
 # The submodules, so that `import unicam` is enough for unicam.io.load, unicam.rectify, ...
 from . import (
     convert,
+    distortion,
     fastpath,
     functional,
     geometry,
@@ -36,6 +37,7 @@ from .models import (
     Cylindrical,
     Equirectangular,
     Mei,
+    OpenCV,
     Pinhole,
     RadTan,
     get_model,
@@ -51,6 +53,7 @@ __all__ = [
     "KB4",
     "MODELS",
     "Mei",
+    "OpenCV",
     "UCM",
     "Bound",
     "CameraModel",
@@ -60,6 +63,7 @@ __all__ = [
     "SpecialCase",
     "get_model",
     "convert",
+    "distortion",
     "fastpath",
     "functional",
     "geometry",

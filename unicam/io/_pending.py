@@ -19,43 +19,6 @@ _ZERO = 0.0
 _FOCAL = ("fx", "fy", "cx", "cy")
 
 PENDING: dict[str, tuple[FileForm, ...]] = {
-    # OpenCV's full model: fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4
-    "opencv": (
-        FileForm(
-            "colmap",
-            ("FULL_OPENCV",),
-            (*_FOCAL, "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
-            fixed={"s1": _ZERO, "s2": _ZERO, "s3": _ZERO, "s4": _ZERO},
-        ),
-        FileForm(
-            "ros",
-            ("rational_polynomial",),
-            _FOCAL,
-            ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
-            fixed={"s1": _ZERO, "s2": _ZERO, "s3": _ZERO, "s4": _ZERO},
-        ),
-        FileForm(
-            "ros",
-            ("plumb_bob",),
-            _FOCAL,
-            ("k1", "k2", "p1", "p2", "k3"),
-            fixed={n: _ZERO for n in ("k4", "k5", "k6", "s1", "s2", "s3", "s4")},
-        ),
-        FileForm(
-            "orbslam3",
-            ("PinHole",),
-            _FOCAL,
-            ("k1", "k2", "p1", "p2", "k3"),
-            fixed={n: _ZERO for n in ("k4", "k5", "k6", "s1", "s2", "s3", "s4")},
-        ),
-        FileForm(
-            "nerfstudio",
-            ("OPENCV",),
-            _FOCAL,
-            ("k1", "k2", "p1", "p2", "k3"),
-            fixed={n: _ZERO for n in ("k4", "k5", "k6", "s1", "s2", "s3", "s4")},
-        ),
-    ),
     # FOV (Devernay-Faugeras): fx, fy, cx, cy, w
     "fov": (
         FileForm("colmap", ("FOV",), (*_FOCAL, "w")),
