@@ -117,7 +117,13 @@ FORMATS = tuple(KEY_LENGTH)
 
 
 def _declared(format: str) -> list[str]:
-    return [m.name for m in MODELS.values() if any(f.format == format for f in m.files)]
+    """The registered models with a form in ``format``: their own, or the pending table's."""
+    from unicam.io._pending import PENDING
+
+    def forms(model):
+        return (*model.files, *PENDING.get(model.name, ()))
+
+    return [m.name for m in MODELS.values() if any(f.format == format for f in forms(m))]
 
 
 def _all_forms():
