@@ -51,12 +51,12 @@ EXPECTED = {
     "camodocal/VINS-Fusion__config__euroc__cam0_pinhole.yaml": ("radtan",),
     "camodocal/VINS-Fusion__config__euroc__cam1_mei.yaml": ("mei",),
     "camodocal/VINS-Fusion__config__euroc__cam1_pinhole.yaml": ("radtan",),
-    "camodocal/VINS-Fusion__config__euroc__euroc_stereo_imu_config.yaml": "not a calibration format unicam reads",
+    "camodocal/VINS-Fusion__config__euroc__euroc_stereo_imu_config.yaml": r"cam0_calib: a VINS-Fusion configuration, which holds no camera itself but names its cameras' camodocal files \(cam0_calib: 'cam0_mei.yaml', cam1_calib: 'cam1_mei.yaml'",
     "camodocal/VINS-Fusion__config__kitti_odom__cam00-02.yaml": ("pinhole",),
     "camodocal/VINS-Fusion__config__kitti_odom__cam04-12.yaml": ("pinhole",),
     "camodocal/VINS-Fusion__config__kitti_raw__cam_09_30.yaml": ("pinhole",),
     "camodocal/VINS-Fusion__config__mynteye__left_mei.yaml": ("mei",),
-    "camodocal/VINS-Fusion__config__mynteye__mynteye_stereo_imu_config.yaml": "not a calibration format unicam reads",
+    "camodocal/VINS-Fusion__config__mynteye__mynteye_stereo_imu_config.yaml": "a VINS-Fusion configuration",
     "camodocal/VINS-Fusion__config__mynteye__right_mei.yaml": ("mei",),
     "camodocal/VINS-Fusion__config__realsense_d435i__left.yaml": ("pinhole",),
     "camodocal/VINS-Fusion__config__simulation__cam0_mei.yaml": ("mei",),
@@ -504,7 +504,7 @@ def test_colmap_round_trip_and_refusals(tmp_path):
     for bad, message in (
         (
             "1 SIMPLE_DIVISION 640 480 500 320 240 -0.2\n",
-            "'SIMPLE_DIVISION' is COLMAP's the division model, which no unicam model is; unicam reads PINHOLE",
+            "'SIMPLE_DIVISION' is COLMAP's division model, which no unicam model is; unicam reads PINHOLE",
         ),
         (
             "1 PINHOLE 640 480 500 500 320\n",
@@ -513,7 +513,7 @@ def test_colmap_round_trip_and_refusals(tmp_path):
         ("1 PINHOLE 640 480 500 500 320 x\n", r"line 1.params\[3\]: expected a number, got 'x'"),
         ("1 PINHOLE 640 480 500 500 320 nan\n", r"line 1.params\[3\]: expected a finite number"),
         ("1 PINHOLE 0 480 500 500 320 240\n", "positive width and height"),
-        ("1 EQUIRECTANGULAR 2048 1024 2048 1024\n", "'EQUIRECTANGULAR' is COLMAP's a panorama"),
+        ("1 EQUIRECTANGULAR 2048 1024 2048 1024\n", "'EQUIRECTANGULAR' is COLMAP's panorama"),
         ("1 PINHOLE 640 480 -500 500 320 240\n", "fx must be > 0"),
         ("# only comments\n", None),
     ):

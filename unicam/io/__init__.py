@@ -104,6 +104,10 @@ def _detect(reader: _Reader, document: Any) -> tuple[Format, str]:
             seen = form.detect(document)
             if seen:
                 return form, seen
+    for form in _FORMATS:
+        referred = form.refer(document) if form.refer is not None else None
+        if referred:
+            raise reader.error(*referred)
     sensor = document.get("sensor_type")
     if sensor is not None and sensor != "camera":
         raise reader.error("sensor_type", f"a EuRoC sensor.yaml of a {sensor!r}, not of a 'camera'")

@@ -116,6 +116,8 @@ class Format:
             it, or a false value.
         explain: add what identified the format to every error message (for formats told by
             a single key, where a file of another kind may have that key too).
+        refer: a document of this tool that holds no camera itself -> (field, message) saying
+            where the cameras are (a VINS-Fusion configuration names its cameras' files).
     """
 
     name: str
@@ -127,6 +129,7 @@ class Format:
     syntax: str = "document"
     sniff: Callable[[Any], Any] | None = None
     explain: bool = False
+    refer: Callable[[dict], tuple[str, str] | None] | None = None
 
 
 # ------------------------------------------------------------------------------------------------

@@ -127,6 +127,19 @@ def _write_camodocal(cameras: list[CameraModel], metadata: Metadata) -> str:
     return _dump_opencv_yaml(document, "%YAML:1.0\n---")
 
 
+def _vins_configuration(document: dict) -> tuple[str, str] | None:
+    """VINS-Fusion's main configuration names its cameras' camodocal files."""
+    names = [key for key in document if isinstance(key, str) and key.endswith("_calib")]
+    if "num_of_cam" in document and names:
+        files = ", ".join(f"{key}: {document[key]!r}" for key in names)
+        return (
+            names[0],
+            f"a VINS-Fusion configuration, which holds no camera itself but names its cameras' "
+            f"camodocal files ({files}, beside this file): load those",
+        )
+    return None
+
+
 FORMAT = Format(
     name="camodocal",
     title="camodocal camera YAML",
@@ -135,4 +148,5 @@ FORMAT = Format(
     read=_read_camodocal,
     write=_write_camodocal,
     explain=True,
+    refer=_vins_configuration,
 )

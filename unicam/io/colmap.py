@@ -54,10 +54,10 @@ _COLMAP_MODELS = {
 _BY_ID = {number: name for name, (number, _) in _COLMAP_MODELS.items()}
 # COLMAP's models that no unicam model is exactly, and why
 _UNMAPPED = {
-    "SIMPLE_DIVISION": "the division model, which no unicam model is",
-    "DIVISION": "the division model, which no unicam model is",
-    "EQUIRECTANGULAR": "a panorama given by its width and height; unicam's Equirectangular "
-    "holds w / 2 pi and h / pi, which floating point does not give back exactly",
+    "SIMPLE_DIVISION": "COLMAP's division model, which no unicam model is",
+    "DIVISION": "COLMAP's division model, which no unicam model is",
+    "EQUIRECTANGULAR": "COLMAP's panorama given by its width and height; unicam's "
+    "Equirectangular holds w / 2 pi and h / pi, which floating point does not give back exactly",
 }
 _CENTRE = 0.5  # COLMAP's pixel centre offset
 _LINE = re.compile(r"\s*[0-9]+\s+[A-Z][A-Z_]*\s+[0-9]+\s+[0-9]+(\s+\S+)*\s*")
@@ -93,7 +93,7 @@ def _camera(
     forms = table.get((model_name,))
     if forms is None:
         if model_name in _UNMAPPED:
-            what = f"COLMAP's {_UNMAPPED[model_name]}"
+            what = _UNMAPPED[model_name]
         else:
             what = "COLMAP's, but no unicam model" if model_name in _COLMAP_MODELS else "unknown"
         readable = [key[0] for key, forms in table.items() if any(f.model for f in forms)]
