@@ -767,6 +767,10 @@ def test_detection_says_what_it_saw(tmp_path):
     # a ROS camera_info with a stray camera_model key is still ROS; a file with only
     # camera_model is taken for EuRoC, and its error says why
     path = tmp_path / "x.yaml"
+    ros = (DATA / "ros" / "rovio__cfg__euroc_cam0.yaml").read_text()
+    path.write_text(ros + "camera_model: pinhole\n")
+    camera, metadata = io.load(path, with_metadata=True)
+    assert metadata.format == "ros" and metadata.file["camera_model"] == "pinhole"
     path.write_text("camera_model: pinhole\nintrinsics: [1, 2]\n")
     with pytest.raises(
         io.CalibrationError, match=r"read as EuRoC sensor.yaml: the file has 'camera_model'"
