@@ -34,6 +34,7 @@ nav:
       - Radial-tangential (RadTan): models/radtan.md
       - Mei (omni-radtan): models/mei.md
       - OpenCV (full model): models/opencv.md
+      - FOV (Devernay-Faugeras): models/fov.md
       - Panoramic projections: models/panoramic.md
   - Tutorials:
       - Rectifying a fisheye image for OpenCV: tutorials/rectification.md

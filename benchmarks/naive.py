@@ -234,6 +234,25 @@ def opencv_unproject(params, pixels):
     return rays, torch.ones_like(x, dtype=torch.bool)
 
 
+def fov_project(params, points):
+    fx, fy, cx, cy, w = params
+    x = points[..., 0] / points[..., 2]
+    y = points[..., 1] / points[..., 2]
+    r_u = torch.sqrt(x**2 + y**2)
+    factor = torch.atan(2 * r_u * torch.tan(w / 2)) / (w * r_u)  # NaN at w = 0 or r_u = 0
+    return torch.stack([fx * x * factor + cx, fy * y * factor + cy], dim=-1), points[..., 2] > 0
+
+
+def fov_unproject(params, pixels):
+    fx, fy, cx, cy, w = params
+    mx = (pixels[..., 0] - cx) / fx
+    my = (pixels[..., 1] - cy) / fy
+    r_d = torch.sqrt(mx**2 + my**2)
+    factor = torch.tan(r_d * w) / (2 * r_d * torch.tan(w / 2))
+    rays = F.normalize(torch.stack([mx * factor, my * factor, torch.ones_like(mx)], dim=-1), dim=-1)
+    return rays, r_d * w < torch.pi / 2
+
+
 # model name -> (project, unproject)
 NAIVE = {
     "pinhole": (pinhole_project, pinhole_unproject),
@@ -244,4 +263,5 @@ NAIVE = {
     "radtan": (radtan_project, radtan_unproject),
     "mei": (mei_project, mei_unproject),
     "opencv": (opencv_project, opencv_unproject),
+    "fov": (fov_project, fov_unproject),
 }

@@ -58,6 +58,11 @@ TESTS: dict[str, tuple[str, ...]] = {
         *_MODEL_TESTS,
         "tests/test_real_world_oracles.py",
     ),
+    "unicam/models/fov.py": (
+        "unicam/models/fov.py",
+        *_MODEL_TESTS,
+        "tests/test_real_world_oracles.py",
+    ),
     "unicam/distortion.py": (
         "unicam/distortion.py",
         *_MODEL_TESTS,
@@ -328,6 +333,14 @@ MUTATIONS: list[Mutation] = [
         "k1, numerator=(k1, k2, k3), denominator=(k4, k5, k6), tangential=(p1, p2),",
         "k1, numerator=(k1, k2, k4), denominator=(k3, k5, k6), tangential=(p1, p2),",
         "OpenCV's k3 and k4 swapped (numerator and denominator)",
+        first=("tests/test_real_world_oracles.py",),
+    ),
+    M(
+        "fov-series",
+        "unicam/models/fov.py",
+        "series = 1 + w2 / 12 + w2 * w2 / 120",
+        "series = 1 + w2 / 6 + w2 * w2 / 120",
+        "FOV's 2 tan(w / 2) / w series wrong (the pinhole limit's neighbourhood)",
         first=("tests/test_real_world_oracles.py",),
     ),
     M(

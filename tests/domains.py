@@ -18,6 +18,7 @@ import torch
 from torch import Tensor
 
 from models_spec import (
+    fov_r_max,
     kb4_half_angle,
     kb4_r2_max,
     mei_r2_along,
@@ -58,7 +59,7 @@ def project_margin(name: str, params, points: Tensor, dtype: torch.dtype = F64) 
     x, y, z = _unit(points).unbind(-1)
     d = _norm(x, y, z)
     extra = tuple(float(v) for v in params[4:])
-    if name in ("pinhole", "radtan"):
+    if name in ("pinhole", "radtan", "fov"):
         margin = z / torch.where(d > 0, d, 1.0)
         if name == "radtan":
             r_max = min(radtan_r_max(*extra), torch.finfo(dtype).eps ** -0.5)
@@ -141,6 +142,17 @@ def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
             sphere = (mz * xi + root) / ((mz * xi).abs() + root).clamp(min=1e-300)
             margin = torch.minimum(margin, sphere)
         return margin
+    if name == "fov":
+        # w r_d < pi / 2, in radii (the squared radius overflows for tiny w)
+        if extra[0] == 0:
+            return torch.ones_like(r2)
+        # 1 / M itself: one = (1 / M)^2 underflows for M past 1e154
+        fx, fy, cx, cy = (float(v) for v in params[:4])
+        u, v = pixels.to(F64).unbind(-1)
+        sx, sy = (u.abs() + abs(cx)) / fx, (v.abs() + abs(cy)) / fy
+        inverse = 1 / torch.maximum(torch.maximum(sx, sy), torch.ones_like(sx))
+        r_max = fov_r_max(extra[0])
+        return (r_max * inverse - r2.sqrt()) / (r_max * inverse + size2.sqrt())
     if name == "kb4":
         r2_max = kb4_r2_max(*extra)
         return (r2_max * one - r2) / (r2_max * one + size2)

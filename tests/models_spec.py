@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, KB4, UCM, Mei, OpenCV, Pinhole, RadTan
+from unicam import DS, EUCM, FOV, KB4, UCM, Mei, OpenCV, Pinhole, RadTan
 
 F64 = torch.float64
 
@@ -328,6 +328,12 @@ def opencv_r2_along(*args) -> np.ndarray:
     return image_r2_along(lambda x, y: opencv_distort(*k, x, y), _opencv_disc(*k), phi)
 
 
+def fov_r_max(w: float) -> float:
+    """FOV's unprojection radius: r_d = atan(2 tan(w / 2) r_u) / w at r_u = 1 / eps (where a
+    ray stops being in front by a relative epsilon), below pi / (2 w)."""
+    return min(math.pi / 2, math.atan(2 * math.tan(w / 2) / 2.0**-52)) / w
+
+
 @dataclass
 class Spec:
     model: type
@@ -533,6 +539,20 @@ SPECS.append(
             1e-4,
         ),
         opencv_r2_along,
+    )
+)
+SPECS.append(
+    Spec(
+        FOV,
+        # w: the pinhole (0) and next to it (where the quotients switch to their series), SVO's
+        # 0.932, and the end of the range (the image of the half-space shrinks to pi / (2 w))
+        lambda: st.tuples(edgy(0.0, 3.0, [0.0, 1e-9, 1e-3, 0.932, 3.0])),
+        lambda w: math.pi / 2,
+        # unprojection: w r_d < pi / 2 and the ray in front by a relative epsilon (the
+        # pinhole radius 1 / eps), which cuts first for tiny w
+        lambda w: math.inf if w == 0 else fov_r_max(w) ** 2,
+        # SVO's ATAN camera (rpg_svo svo_ros/param/camera_atan.yaml), 752 x 480
+        (383.013152, 382.39248, 344.7056, 244.32688, 0.932),
     )
 )
 SPEC_IDS = [spec.name for spec in SPECS]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from unicam import DS, EUCM, MODELS, UCM, Mei, OpenCV, Pinhole, RadTan
+from unicam import DS, EUCM, FOV, MODELS, UCM, Mei, OpenCV, Pinhole, RadTan
 from unicam.convert import (
     EMBEDDINGS,
     convert,
@@ -60,6 +60,7 @@ SOURCES = {
         size=SIZE,
         dtype=F64,
     ),  # fmt: skip
+    "fov": FOV(458.654, 457.296, 367.215, 248.375, 0.0, size=SIZE, dtype=F64),
 }
 
 

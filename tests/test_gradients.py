@@ -49,6 +49,8 @@ EDGE_EXTRAS = {
         (0.0,) * 5 + (-0.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         (-0.5, -0.2, 0.005, 0.005, 0.05, 0.6, 0.1, 0.05, 0.002, 0.001, 0.002, 0.001),
     ],
+    # the pinhole, next to it (the series), SVO's ATAN camera, the end of the range
+    "fov": [(0.0,), (1e-9,), (1e-3,), (0.932,), (3.0,)],
 }
 
 # RadTan's quintic term makes pixels 1e7 px out at 87 degrees, where finite differences drown

@@ -117,6 +117,8 @@ EXAMPLES = {
         ),
         (640, 480),
     ),
+    # SVO's ATAN camera (rpg_svo camera_atan.yaml), Kalibr's pinhole-fov
+    "fov": ((383.013152, 382.39248, 344.7056, 244.32688, 0.932), (752, 480)),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),
@@ -125,7 +127,7 @@ EXAMPLES = {
 FORMAT_MODELS = {
     "unicam": sorted(set(EXAMPLES) | set(unicam.MODELS)),
     "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4"],
-    "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei"],
+    "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei", "fov"],
 }
 ROUND_TRIPS = [(f, m) for f, models in FORMAT_MODELS.items() for m in models]
 
@@ -960,16 +962,16 @@ KALIBR_ERRORS = [
         "cam0.distortion_model: camera_model 'eucm' with distortion_model 'equidistant' is not a camera unicam models",
     ),
     (
-        "pinhole-fov",
+        "omni-fov",
         mutate(
             lambda d: d["cam0"].update(
-                camera_model="pinhole",
-                intrinsics=[1.0] * 4,
+                camera_model="omni",
+                intrinsics=[1.0] * 5,
                 distortion_model="fov",
                 distortion_coeffs=[0.9],
             )
         ),
-        "cam0.distortion_model: camera_model 'pinhole' with distortion_model 'fov' is not a camera unicam models",
+        "cam0.distortion_model: camera_model 'omni' with distortion_model 'fov' is not a camera unicam models",
     ),
     (
         "coefficients-for-none",

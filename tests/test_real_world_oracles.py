@@ -5,6 +5,7 @@
 - OpenCV's full model: ``cv2.projectPoints`` with the 12-coefficient distortion vector, and
   COLMAP's FULL_OPENCV and OPENCV cameras (pycolmap 4.2.1's own pixels and rays, in
   tests/data/colmap/).
+- FOV: COLMAP's FOV camera, and the closed form where COLMAP's small-w branch is not exact.
 
 Each comparison runs over hypothesis-drawn parameters (the Spec's strategies) and points all
 around the camera; the oracle is compared where unicam's mask says the model is defined
@@ -24,7 +25,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from models_spec import F64, SPECS, linear_params, mei_half_angle, opencv_half_angle
-from unicam import Mei, OpenCV, RadTan
+from unicam import FOV, Mei, OpenCV, Pinhole, RadTan
 
 cv2 = pytest.importorskip("cv2")
 
@@ -281,3 +282,52 @@ def test_opencv_domain_ending_at_a_pole():
     assert ray_valid.all()
     again, _ = camera.project(rays)
     torch.testing.assert_close(again, far, rtol=1e-9, atol=0)
+
+
+# ------------------------------------------------------------------------------------------------
+# FOV against COLMAP's FOV and the closed form
+
+
+def test_fov_agrees_with_colmap():
+    """COLMAP's FOV row (SVO's ATAN camera, w = 0.932): pixels to 1e-9 px, rays to 1e-12."""
+    row = colmap_row("FOV")
+    camera = FOV(*unicam_params(row), dtype=F64)
+    points, expected = colmap_pairs(row, "project")
+    pixels, valid = camera.project(points)
+    # COLMAP projects points behind the camera too (as x / z): unicam's domain is z > 0
+    front = points[:, 2] > 0
+    assert torch.equal(valid, front)
+    assert float((pixels[valid] - expected[valid]).abs().max()) < 1e-9
+    pixels, expected = colmap_pairs(row, "unproject")
+    rays, valid = camera.unproject(pixels)
+    assert valid.all()
+    assert float((rays - expected).abs().max()) < 1e-12
+
+
+def test_fov_is_exact_near_w_zero():
+    """The closed form r_d = atan(2 r_u tan(w / 2)) / w in float64 for w from 1e-3 (where it is
+    still accurate) up, and the pinhole at w = 0 with a finite gradient in w (zero: r_d is even
+    in w). COLMAP's own small-w branch (w^2 < 1e-4) is 0.0245 px off at w = 0.0099, r_u = 1,
+    f = 500 (checks_output/colmap_checks.txt); unicam is within 1e-12 px of the closed form."""
+    r_u = torch.linspace(0.0, 3.0, 301, dtype=F64)
+    points = torch.stack((r_u, torch.zeros_like(r_u), torch.ones_like(r_u)), -1)
+    for w in (1e-3, 0.0099, 0.1, 0.932, 2.0, 3.0):
+        camera = FOV(500.0, 500.0, 0.0, 0.0, w, dtype=F64)
+        pixels, valid = camera.project(points)
+        assert valid.all()
+        exact = torch.atan(2 * r_u[1:] * math.tan(w / 2)) / w
+        assert float((pixels[1:, 0] / 500 - exact).abs().max()) < 2e-15
+        rays, ray_valid = camera.unproject(pixels)
+        assert ray_valid.all()
+        torch.testing.assert_close(rays, points / points.norm(dim=-1, keepdim=True))
+    params = torch.tensor([500.0, 500.0, 0.0, 0.0, 0.0], dtype=F64, requires_grad=True)
+    pixels, valid = FOV.from_params(params).project(points)
+    expected, _ = Pinhole(500.0, 500.0, 0.0, 0.0, dtype=F64).project(points)
+    assert valid.all() and torch.equal(pixels, expected)
+    (grad,) = torch.autograd.grad(pixels.sum(), params)
+    assert torch.isfinite(grad).all() and grad[4] == 0
+    # and the series meets the closed form where they hand over (w = 1e-3)
+    for w in (1e-3 * (1 - 1e-12), 1e-3):
+        pixels, _ = FOV(500.0, 500.0, 0.0, 0.0, w, dtype=F64).project(points[1:])
+        exact = torch.atan(2 * r_u[1:] * math.tan(w / 2)) / w
+        assert float((pixels[:, 0] / 500 - exact).abs().max()) < 1e-14

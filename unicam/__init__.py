@@ -16,6 +16,7 @@ from .base import Bound, CameraModel, FileForm, SpecialCase
 from .models import (
     DS,
     EUCM,
+    FOV,
     KB4,
     MODELS,
     UCM,
@@ -33,6 +34,7 @@ __version__ = "0.1.0"
 __all__ = [
     "DS",
     "EUCM",
+    "FOV",
     "Cylindrical",
     "Equirectangular",
     "KB4",

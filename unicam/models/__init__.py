@@ -21,7 +21,7 @@ What a new model needs (tests/test_registry.py checks every point for every mode
 Example:
     >>> from unicam import MODELS
     >>> sorted(MODELS)
-    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'ucm']
+    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'fov', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'ucm']
     >>> MODELS["eucm"].param_names
     ('fx', 'fy', 'cx', 'cy', 'alpha', 'beta')
 """
@@ -33,6 +33,7 @@ from .cylindrical import Cylindrical
 from .ds import DS
 from .equirectangular import Equirectangular
 from .eucm import EUCM
+from .fov import FOV
 from .kb4 import KB4
 from .mei import Mei
 from .opencv import OpenCV
@@ -49,6 +50,7 @@ _REGISTERED = (
     RadTan,
     Mei,
     OpenCV,
+    FOV,
     Equirectangular,
     Cylindrical,
 )
@@ -85,6 +87,7 @@ def get_model(name: str | type[CameraModel]) -> type[CameraModel]:
 __all__ = [
     "DS",
     "EUCM",
+    "FOV",
     "KB4",
     "MODELS",
     "UCM",
