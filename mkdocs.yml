@@ -35,6 +35,7 @@ nav:
       - Mei (omni-radtan): models/mei.md
       - OpenCV (full model): models/opencv.md
       - FOV (Devernay-Faugeras): models/fov.md
+      - COLMAP thin prism fisheye: models/thin_prism_fisheye.md
       - Panoramic projections: models/panoramic.md
   - Tutorials:
       - Rectifying a fisheye image for OpenCV: tutorials/rectification.md

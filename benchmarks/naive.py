@@ -253,6 +253,42 @@ def fov_unproject(params, pixels):
     return rays, r_d * w < torch.pi / 2
 
 
+def thin_prism_fisheye_project(params, points):
+    fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1 = params
+    x, y, z = points[..., 0], points[..., 1], points[..., 2]
+    rho = torch.sqrt(x**2 + y**2)
+    theta = torch.atan2(rho, z)
+    x, y = x * theta / rho, y * theta / rho
+    r2 = x**2 + y**2
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3 + k4 * r2**4
+    mx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x**2) + sx1 * r2
+    my = y * radial + p1 * (r2 + 2 * y**2) + 2 * p2 * x * y + sy1 * r2
+    return torch.stack([fx * mx + cx, fy * my + cy], dim=-1), theta < torch.pi
+
+
+def thin_prism_fisheye_unproject(params, pixels):
+    fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1 = params
+    x0 = (pixels[..., 0] - cx) / fx
+    y0 = (pixels[..., 1] - cy) / fy
+    x, y = x0, y0
+    for _ in range(OPENCV_ITERATIONS):  # plain Newton (the fisheye's corners need it)
+        r2 = x**2 + y**2
+        radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3 + k4 * r2**4
+        slope = k1 + 2 * k2 * r2 + 3 * k3 * r2**2 + 4 * k4 * r2**3
+        ex = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x**2) + sx1 * r2 - x0
+        ey = y * radial + p1 * (r2 + 2 * y**2) + 2 * p2 * x * y + sy1 * r2 - y0
+        j11 = radial + 2 * x**2 * slope + 2 * p1 * y + 6 * p2 * x + 2 * x * sx1
+        j12 = 2 * x * y * slope + 2 * p1 * x + 2 * p2 * y + 2 * y * sx1
+        j21 = 2 * x * y * slope + 2 * p1 * x + 2 * p2 * y + 2 * x * sy1
+        j22 = radial + 2 * y**2 * slope + 6 * p1 * y + 2 * p2 * x + 2 * y * sy1
+        det = j11 * j22 - j12 * j21
+        x, y = x - (j22 * ex - j12 * ey) / det, y - (j11 * ey - j21 * ex) / det
+    theta = torch.sqrt(x**2 + y**2)
+    scale = torch.sin(theta) / theta
+    rays = torch.stack([x * scale, y * scale, torch.cos(theta)], dim=-1)
+    return rays, theta < torch.pi
+
+
 # model name -> (project, unproject)
 NAIVE = {
     "pinhole": (pinhole_project, pinhole_unproject),
@@ -264,4 +300,5 @@ NAIVE = {
     "mei": (mei_project, mei_unproject),
     "opencv": (opencv_project, opencv_unproject),
     "fov": (fov_project, fov_unproject),
+    "thin_prism_fisheye": (thin_prism_fisheye_project, thin_prism_fisheye_unproject),
 }

@@ -63,6 +63,11 @@ TESTS: dict[str, tuple[str, ...]] = {
         *_MODEL_TESTS,
         "tests/test_real_world_oracles.py",
     ),
+    "unicam/models/thin_prism_fisheye.py": (
+        "unicam/models/thin_prism_fisheye.py",
+        *_MODEL_TESTS,
+        "tests/test_real_world_oracles.py",
+    ),
     "unicam/distortion.py": (
         "unicam/distortion.py",
         *_MODEL_TESTS,
@@ -341,6 +346,14 @@ MUTATIONS: list[Mutation] = [
         "series = 1 + w2 / 12 + w2 * w2 / 120",
         "series = 1 + w2 / 6 + w2 * w2 / 120",
         "FOV's 2 tan(w / 2) / w series wrong (the pinhole limit's neighbourhood)",
+        first=("tests/test_real_world_oracles.py",),
+    ),
+    M(
+        "thin-prism-fisheye-order",
+        "unicam/models/thin_prism_fisheye.py",
+        "k1, k2, p1, p2, k3, k4, sx1, sy1 = extra",
+        "k1, k2, k3, k4, p1, p2, sx1, sy1 = extra",
+        "COLMAP's THIN_PRISM_FISHEYE order (k1 k2 p1 p2 k3 k4) read as KB4's",
         first=("tests/test_real_world_oracles.py",),
     ),
     M(

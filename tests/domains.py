@@ -27,6 +27,8 @@ from models_spec import (
     opencv_r_max,
     radtan_r2_along,
     radtan_r_max,
+    tpf_r2_along,
+    tpf_r_max,
 )
 
 F64 = torch.float64
@@ -91,6 +93,9 @@ def project_margin(name: str, params, points: Tensor, dtype: torch.dtype = F64) 
         r = _norm(x, y) / torch.where(front, z + xi * d, 1.0)
         inside = (r_max - r) / (r_max + r) if math.isfinite(r_max) else torch.ones_like(r)
         margin = torch.minimum(margin, torch.where(front, inside, margin))
+    elif name == "thin_prism_fisheye":
+        theta = torch.atan2(_norm(x, y), z)
+        margin = (tpf_r_max(*extra) - theta) / math.pi
     elif name == "kb4":
         theta = torch.atan2(_norm(x, y), z)
         margin = (kb4_half_angle(*extra) - theta) / math.pi
@@ -156,8 +161,13 @@ def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
     if name == "kb4":
         r2_max = kb4_r2_max(*extra)
         return (r2_max * one - r2) / (r2_max * one + size2)
-    if name in ("radtan", "mei", "opencv"):
-        along = {"radtan": radtan_r2_along, "mei": mei_r2_along, "opencv": opencv_r2_along}[name]
+    if name in ("radtan", "mei", "opencv", "thin_prism_fisheye"):
+        along = {
+            "radtan": radtan_r2_along,
+            "mei": mei_r2_along,
+            "opencv": opencv_r2_along,
+            "thin_prism_fisheye": tpf_r2_along,
+        }[name]
         boundary = torch.from_numpy(
             np.asarray(along(*extra, torch.atan2(my, mx).numpy()), dtype=float)
         )

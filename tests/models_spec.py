@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, FOV, KB4, UCM, Mei, OpenCV, Pinhole, RadTan
+from unicam import DS, EUCM, FOV, KB4, UCM, Mei, OpenCV, Pinhole, RadTan, ThinPrismFisheye
 
 F64 = torch.float64
 
@@ -328,6 +328,43 @@ def opencv_r2_along(*args) -> np.ndarray:
     return image_r2_along(lambda x, y: opencv_distort(*k, x, y), _opencv_disc(*k), phi)
 
 
+# COLMAP's THIN_PRISM_FISHEYE: OpenCV's family (polynomial radial of degree 4 in s, tangential,
+# the prism terms s1 = sx1, s3 = sy1) on the equidistant plane, whose radius is theta.
+
+
+def tpf_distort(k1, k2, p1, p2, k3, k4, sx1, sy1, x, y):
+    s = x * x + y * y
+    radial = 1 + k1 * s + k2 * s**2 + k3 * s**3 + k4 * s**4
+    return (
+        x * radial + 2 * p1 * x * y + p2 * (s + 2 * x * x) + sx1 * s,
+        y * radial + p1 * (s + 2 * y * y) + 2 * p2 * x * y + sy1 * s,
+    )
+
+
+def tpf_r_max(k1, k2, p1, p2, k3, k4, sx1, sy1) -> float:
+    def g(r):
+        s = r * r
+        radial = 1 + k1 * s + k2 * s**2 + k3 * s**3 + k4 * s**4
+        along = 1 + 3 * k1 * s + 5 * k2 * s**2 + 7 * k3 * s**3 + 9 * k4 * s**4
+        lean = r * (6 * math.hypot(p1, p2) + 2 * math.hypot(sx1, sy1))
+        return np.minimum(radial, along) - lean
+
+    return min(_first_failure(g, math.pi), math.pi)
+
+
+def tpf_half_angle(*k) -> float:
+    return tpf_r_max(*k)
+
+
+def tpf_r2_max(*k) -> float:
+    return image_r2_max(lambda x, y: tpf_distort(*k, x, y), tpf_r_max(*k))
+
+
+def tpf_r2_along(*args) -> np.ndarray:
+    *k, phi = args
+    return image_r2_along(lambda x, y: tpf_distort(*k, x, y), tpf_r_max(*k), phi)
+
+
 def fov_r_max(w: float) -> float:
     """FOV's unprojection radius: r_d = atan(2 tan(w / 2) r_u) / w at r_u = 1 / eps (where a
     ray stops being in front by a relative epsilon), below pi / (2 w)."""
@@ -553,6 +590,27 @@ SPECS.append(
         lambda w: math.inf if w == 0 else fov_r_max(w) ** 2,
         # SVO's ATAN camera (rpg_svo svo_ros/param/camera_atan.yaml), 752 x 480
         (383.013152, 382.39248, 344.7056, 244.32688, 0.932),
+    )
+)
+SPECS.append(
+    Spec(
+        ThinPrismFisheye,
+        # KB4's ranges, and tangential and prism terms of the size of COLMAP's oracle camera
+        lambda: st.tuples(
+            edgy(-0.1, 0.1, [0.0, -0.1, 0.1]),
+            edgy(-0.05, 0.05, [0.0, -0.05, 0.05]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+            edgy(-0.05, 0.05, [0.0, -0.05, 0.05]),
+            edgy(-0.01, 0.01, [0.0, -0.01, 0.01]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+        ),
+        tpf_half_angle,
+        tpf_r2_max,
+        # the T265's KB4 (Basalt) with COLMAP's oracle tangential and prism terms, 848 x 800
+        (*T265_KB4[:6], 1e-4, -2e-4, *T265_KB4[6:], 3e-4, -1e-4),
+        tpf_r2_along,
     )
 )
 SPEC_IDS = [spec.name for spec in SPECS]

@@ -45,7 +45,11 @@ def backend(model) -> str:
     """Inductor's C++ code generation for the closed-form models; the polynomial models'
     unrolled Newton iterations (minutes of C++ compilation on 2 cores) are traced with
     aot_eager, which fails on a graph break just the same under fullgraph=True."""
-    return "aot_eager" if model.name in ("kb4", "radtan", "mei", "opencv") else "inductor"
+    return (
+        "aot_eager"
+        if model.name in ("kb4", "radtan", "mei", "opencv", "thin_prism_fisheye")
+        else "inductor"
+    )
 
 
 def parameters(reference, count=B):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from unicam import DS, EUCM, FOV, MODELS, UCM, Mei, OpenCV, Pinhole, RadTan
+from unicam import DS, EUCM, FOV, KB4, MODELS, UCM, Mei, OpenCV, Pinhole, RadTan, ThinPrismFisheye
 from unicam.convert import (
     EMBEDDINGS,
     convert,
@@ -61,6 +61,26 @@ SOURCES = {
         dtype=F64,
     ),  # fmt: skip
     "fov": FOV(458.654, 457.296, 367.215, 248.375, 0.0, size=SIZE, dtype=F64),
+    "kb4": KB4(
+        286.6, 286.46, 422.28, 395.22, -0.00676, 0.04517, -0.04352, 0.00837, size=SIZE, dtype=F64
+    ),  # fmt: skip
+    # no tangential and prism terms: the T265's KB4
+    "thin_prism_fisheye": ThinPrismFisheye(
+        286.6,
+        286.46,
+        422.28,
+        395.22,
+        -0.00676,
+        0.04517,
+        0.0,
+        0.0,
+        -0.04352,
+        0.00837,
+        0.0,
+        0.0,
+        size=SIZE,
+        dtype=F64,
+    ),  # fmt: skip
 }
 
 
@@ -92,7 +112,7 @@ def test_exact_embeddings_give_the_same_pixels(source, target):
     assert torch.equal(va, vb)
     # Mei's xi = 0 is RadTan's formula in another order (through UCM's reciprocal of z): the
     # roundings differ by an ulp, which the quintic term carries to pixels 1e16 px out
-    rtol = 1e-14 if {"mei", "opencv"} & {source, target} else 0.0
+    rtol = 1e-14 if {"mei", "opencv", "thin_prism_fisheye"} & {source, target} else 0.0
     torch.testing.assert_close(a[va], b[vb], rtol=rtol, atol=1e-9)
 
 

@@ -51,6 +51,15 @@ EDGE_EXTRAS = {
     ],
     # the pinhole, next to it (the series), SVO's ATAN camera, the end of the range
     "fov": [(0.0,), (1e-9,), (1e-3,), (0.932,), (3.0,)],
+    # KB4 (equidistant), the T265 with COLMAP's oracle terms, prism only, a fold at 33
+    # degrees, everything strong
+    "thin_prism_fisheye": [
+        (0.0,) * 8,
+        (-0.00676, 0.04517, 1e-4, -2e-4, -0.04352, 0.00837, 3e-4, -1e-4),
+        (0.0,) * 6 + (0.002, -0.002),
+        (-1.0,) + (0.0,) * 7,
+        (-0.1, -0.05, 0.002, 0.002, -0.05, -0.01, 0.002, 0.002),
+    ],
 }
 
 # RadTan's quintic term makes pixels 1e7 px out at 87 degrees, where finite differences drown

@@ -119,6 +119,24 @@ EXAMPLES = {
     ),
     # SVO's ATAN camera (rpg_svo camera_atan.yaml), Kalibr's pinhole-fov
     "fov": ((383.013152, 382.39248, 344.7056, 244.32688, 0.932), (752, 480)),
+    # COLMAP's THIN_PRISM_FISHEYE oracle camera (TUM-VI's KB4 with tangential and prism terms)
+    "thin_prism_fisheye": (
+        (
+            190.97847715128717,
+            190.9733070521226,
+            254.93170605935475,
+            256.8974428996504,
+            0.0034823894022493434,
+            0.0007150348452162257,
+            0.0001,
+            -0.0002,
+            -0.0020532361418706202,
+            0.00020293673591811182,
+            0.0003,
+            -0.0001,
+        ),
+        (512, 512),
+    ),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),

@@ -106,7 +106,13 @@ def test_every_finite_pixel_unprojects_to_finite_rays_and_gradients(
     assert torch.allclose(norm, torch.ones_like(norm), atol=1e-2), "unit rays where valid"
     (rays * valid[..., None]).sum().backward()
     assert finite(pixels.grad) and finite(params.grad), (pixels, pixels.grad, params.grad)
-    if model.name not in ("kb4", "radtan", "mei", "opencv"):  # the iterative ones: their own tests
+    if model.name not in (
+        "kb4",
+        "radtan",
+        "mei",
+        "opencv",
+        "thin_prism_fisheye",
+    ):  # the iterative ones: their own tests
         compute = torch.promote_types(camera_dtype, dtype)
         compute = torch.float64 if compute == torch.float64 else torch.float32
         margin = broadcast_margin("unproject", model.name, params.detach(), pixels.detach())

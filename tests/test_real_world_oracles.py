@@ -6,6 +6,7 @@
   COLMAP's FULL_OPENCV and OPENCV cameras (pycolmap 4.2.1's own pixels and rays, in
   tests/data/colmap/).
 - FOV: COLMAP's FOV camera, and the closed form where COLMAP's small-w branch is not exact.
+- COLMAP's THIN_PRISM_FISHEYE camera.
 
 Each comparison runs over hypothesis-drawn parameters (the Spec's strategies) and points all
 around the camera; the oracle is compared where unicam's mask says the model is defined
@@ -25,7 +26,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from models_spec import F64, SPECS, linear_params, mei_half_angle, opencv_half_angle
-from unicam import FOV, Mei, OpenCV, Pinhole, RadTan
+from unicam import FOV, Mei, OpenCV, Pinhole, RadTan, ThinPrismFisheye
 
 cv2 = pytest.importorskip("cv2")
 
@@ -221,7 +222,7 @@ def test_opencv_projects_as_cv2_project_points(data, linear, seed):
 
 def test_opencv_agrees_with_colmap_full_opencv_and_opencv():
     """COLMAP's FULL_OPENCV (ROS's rational calib8.ini) and OPENCV (EuRoC) rows: pixels to
-    1e-9 px, rays to 1e-12, where unicam's domain holds (calib8.ini folds inside its bottom
+    1e-9 px, rays to 1e-10, where unicam's domain holds (calib8.ini folds inside its bottom
     corners: COLMAP's rays there come from past the fold and do not project back)."""
     for model, zeros in (("FULL_OPENCV", 4), ("OPENCV", 8)):
         row = colmap_row(model)
@@ -331,3 +332,52 @@ def test_fov_is_exact_near_w_zero():
         pixels, _ = FOV(500.0, 500.0, 0.0, 0.0, w, dtype=F64).project(points[1:])
         exact = torch.atan(2 * r_u[1:] * math.tan(w / 2)) / w
         assert float((pixels[:, 0] / 500 - exact).abs().max()) < 1e-14
+
+
+# ------------------------------------------------------------------------------------------------
+# THIN_PRISM_FISHEYE against COLMAP
+
+
+def test_thin_prism_fisheye_agrees_with_colmap():
+    """COLMAP's THIN_PRISM_FISHEYE row (TUM-VI's KB4 with tangential and prism terms): pixels
+    to 1e-9 px for every point COLMAP projects (in front of the camera; unicam goes on past 90
+    degrees), rays to 1e-10 where COLMAP's are in front (COLMAP's unprojection goes through
+    the pinhole plane, so its rays past 90 degrees point the wrong way)."""
+    row = colmap_row("THIN_PRISM_FISHEYE")
+    camera = ThinPrismFisheye(*unicam_params(row), dtype=F64)
+    points, expected = colmap_pairs(row, "project")
+    pixels, valid = camera.project(points)
+    assert valid.all()
+    assert float((pixels - expected).abs().max()) < 1e-9
+    pixels, expected = colmap_pairs(row, "unproject")
+    rays, valid = camera.unproject(pixels)
+    assert valid.all()
+    front = rays[:, 2] > 1e-6
+    assert 0.5 < front.double().mean() < 1
+    # COLMAP's iteration stops at its own tolerance (5e-12 seen): unicam's rays come back to
+    # the pixel at least as closely as COLMAP's
+    assert float((rays[front] - expected[front]).abs().max()) < 1e-10
+    ours, _ = camera.project(rays[front])
+    theirs, _ = camera.project(expected[front])
+    ours = (ours - pixels[front]).abs().amax(-1)
+    theirs = (theirs - pixels[front]).abs().amax(-1)
+    assert (ours <= theirs + 1e-12).all() and float(ours.max()) < 1e-10
+
+
+def test_thin_prism_fisheye_without_prism_is_kb4():
+    from unicam import KB4
+
+    g = torch.Generator().manual_seed(0)
+    points = torch.randn(5000, 3, dtype=F64, generator=g)
+    k1, k2, k3, k4 = (-0.00676, 0.04517, -0.04352, 0.00837)
+    tpf = ThinPrismFisheye(286.6, 286.5, 422.3, 395.2, k1, k2, 0, 0, k3, k4, 0, 0, dtype=F64)
+    kb4 = KB4(286.6, 286.5, 422.3, 395.2, k1, k2, k3, k4, dtype=F64)
+    a, va = tpf.project(points)
+    b, vb = kb4.project(points)
+    assert (va != vb).double().mean() < 1e-3 and va.any()
+    torch.testing.assert_close(a[va & vb], b[va & vb], rtol=1e-13, atol=1e-9)
+    pixels = torch.rand(5000, 2, dtype=F64, generator=g) * 900
+    a, va = tpf.unproject(pixels)
+    b, vb = kb4.unproject(pixels)
+    assert (va != vb).double().mean() < 1e-3
+    torch.testing.assert_close(a[va & vb], b[va & vb], rtol=0, atol=1e-11)

@@ -26,6 +26,7 @@ from .models import (
     OpenCV,
     Pinhole,
     RadTan,
+    ThinPrismFisheye,
     get_model,
 )
 
@@ -48,6 +49,7 @@ __all__ = [
     "Pinhole",
     "RadTan",
     "SpecialCase",
+    "ThinPrismFisheye",
     "get_model",
     "convert",
     "distortion",

@@ -21,7 +21,7 @@ What a new model needs (tests/test_registry.py checks every point for every mode
 Example:
     >>> from unicam import MODELS
     >>> sorted(MODELS)
-    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'fov', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'ucm']
+    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'fov', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'thin_prism_fisheye', 'ucm']
     >>> MODELS["eucm"].param_names
     ('fx', 'fy', 'cx', 'cy', 'alpha', 'beta')
 """
@@ -39,6 +39,7 @@ from .mei import Mei
 from .opencv import OpenCV
 from .pinhole import Pinhole
 from .radtan import RadTan
+from .thin_prism_fisheye import ThinPrismFisheye
 from .ucm import UCM
 
 _REGISTERED = (
@@ -51,6 +52,7 @@ _REGISTERED = (
     Mei,
     OpenCV,
     FOV,
+    ThinPrismFisheye,
     Equirectangular,
     Cylindrical,
 )
@@ -97,5 +99,6 @@ __all__ = [
     "OpenCV",
     "Pinhole",
     "RadTan",
+    "ThinPrismFisheye",
     "get_model",
 ]
