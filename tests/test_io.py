@@ -967,7 +967,7 @@ KALIBR_ERRORS = [
                 distortion_coeffs=[-0.3, 0.1, 0.0005, 0.0005],
             )
         ),
-        "cam1.distortion_model: camera_model 'omni' with distortion_model 'equidistant' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, omni+none, omni+radtan, ds+none, eucm+none",
+        "cam1.distortion_model: camera_model 'omni' with distortion_model 'equidistant' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, pinhole+fov, omni+none, omni+radtan, ds+none, eucm+none",
     ),
     (
         "ds-radtan",

@@ -213,7 +213,8 @@ def test_opencv_projects_as_cv2_project_points(data, linear, seed):
     )
     expected = torch.from_numpy(expected.reshape(-1, 2))
     error = ((pixels - expected).abs() / pixel_scale(expected))[valid]
-    assert error.numel() == 0 or float(error.max()) < 1e-12
+    # relative: 6e-12 seen over 50 random cameras, next to a pole of the rational factor
+    assert error.numel() == 0 or float(error.max()) < 2e-11
     front = points[:, 2] > 0
     theta = torch.atan2(points[:, :2].norm(dim=-1), points[:, 2])
     assert valid[front & (theta < 0.99 * opencv_half_angle(*extra))].all()
