@@ -234,6 +234,61 @@ def opencv_unproject(params, pixels):
     return rays, torch.ones_like(x, dtype=torch.bool)
 
 
+def fov_project(params, points):
+    fx, fy, cx, cy, w = params
+    x = points[..., 0] / points[..., 2]
+    y = points[..., 1] / points[..., 2]
+    r_u = torch.sqrt(x**2 + y**2)
+    factor = torch.atan(2 * r_u * torch.tan(w / 2)) / (w * r_u)  # NaN at w = 0 or r_u = 0
+    return torch.stack([fx * x * factor + cx, fy * y * factor + cy], dim=-1), points[..., 2] > 0
+
+
+def fov_unproject(params, pixels):
+    fx, fy, cx, cy, w = params
+    mx = (pixels[..., 0] - cx) / fx
+    my = (pixels[..., 1] - cy) / fy
+    r_d = torch.sqrt(mx**2 + my**2)
+    factor = torch.tan(r_d * w) / (2 * r_d * torch.tan(w / 2))
+    rays = F.normalize(torch.stack([mx * factor, my * factor, torch.ones_like(mx)], dim=-1), dim=-1)
+    return rays, r_d * w < torch.pi / 2
+
+
+def thin_prism_fisheye_project(params, points):
+    fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1 = params
+    x, y, z = points[..., 0], points[..., 1], points[..., 2]
+    rho = torch.sqrt(x**2 + y**2)
+    theta = torch.atan2(rho, z)
+    x, y = x * theta / rho, y * theta / rho
+    r2 = x**2 + y**2
+    radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3 + k4 * r2**4
+    mx = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x**2) + sx1 * r2
+    my = y * radial + p1 * (r2 + 2 * y**2) + 2 * p2 * x * y + sy1 * r2
+    return torch.stack([fx * mx + cx, fy * my + cy], dim=-1), theta < torch.pi
+
+
+def thin_prism_fisheye_unproject(params, pixels):
+    fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1 = params
+    x0 = (pixels[..., 0] - cx) / fx
+    y0 = (pixels[..., 1] - cy) / fy
+    x, y = x0, y0
+    for _ in range(OPENCV_ITERATIONS):  # plain Newton (the fisheye's corners need it)
+        r2 = x**2 + y**2
+        radial = 1 + k1 * r2 + k2 * r2**2 + k3 * r2**3 + k4 * r2**4
+        slope = k1 + 2 * k2 * r2 + 3 * k3 * r2**2 + 4 * k4 * r2**3
+        ex = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x**2) + sx1 * r2 - x0
+        ey = y * radial + p1 * (r2 + 2 * y**2) + 2 * p2 * x * y + sy1 * r2 - y0
+        j11 = radial + 2 * x**2 * slope + 2 * p1 * y + 6 * p2 * x + 2 * x * sx1
+        j12 = 2 * x * y * slope + 2 * p1 * x + 2 * p2 * y + 2 * y * sx1
+        j21 = 2 * x * y * slope + 2 * p1 * x + 2 * p2 * y + 2 * x * sy1
+        j22 = radial + 2 * y**2 * slope + 6 * p1 * y + 2 * p2 * x + 2 * y * sy1
+        det = j11 * j22 - j12 * j21
+        x, y = x - (j22 * ex - j12 * ey) / det, y - (j11 * ey - j21 * ex) / det
+    theta = torch.sqrt(x**2 + y**2)
+    scale = torch.sin(theta) / theta
+    rays = torch.stack([x * scale, y * scale, torch.cos(theta)], dim=-1)
+    return rays, theta < torch.pi
+
+
 # model name -> (project, unproject)
 NAIVE = {
     "pinhole": (pinhole_project, pinhole_unproject),
@@ -244,4 +299,6 @@ NAIVE = {
     "radtan": (radtan_project, radtan_unproject),
     "mei": (mei_project, mei_unproject),
     "opencv": (opencv_project, opencv_unproject),
+    "fov": (fov_project, fov_unproject),
+    "thin_prism_fisheye": (thin_prism_fisheye_project, thin_prism_fisheye_unproject),
 }

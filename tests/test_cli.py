@@ -428,8 +428,8 @@ def files(tmp_path) -> dict[str, Path]:
         '{"fx": 1, "fy": 1, "cx": 0, "cy": 0, "xi": 0}}], "resolution": [[10, 10]]}}',
         "alpha.json": '{"value0": {"intrinsics": [{"camera_type": "ds", "intrinsics": '
         '{"fx": 1, "fy": 1, "cx": 0, "cy": 0, "xi": 0, "alpha": 1.5}}], "resolution": [[10, 10]]}}',
-        "fov.json": '{"value0": {"intrinsics": [{"camera_type": "fov", "intrinsics": '
-        '{"fx": 1, "fy": 1, "cx": 0, "cy": 0, "w": 0.9}}], "resolution": [[10, 10]]}}',
+        "bal.json": '{"value0": {"intrinsics": [{"camera_type": "bal", "intrinsics": '
+        '{"f": 1, "k1": 0, "k2": 0}}], "resolution": [[10, 10]]}}',
         "bad.yaml": "cam0: [1, 2\n",
         "empty.json": "",
         "text.txt": "not a calibration\n",
@@ -463,7 +463,7 @@ ERRORS = [
     ("info {dir}", r"cannot read .*: Is a directory"),
     ("info {bad.json}", r"bad\.json: value0\.intrinsics\[0\]\.intrinsics: missing 'alpha'"),
     ("info {alpha.json}", r"alpha\.json: .*DS parameter alpha must be in \[0, 1\], got 1\.5"),
-    ("info {fov.json}", r"fov\.json: .*fov"),
+    ("info {bal.json}", r"bal\.json: .*'bal' is Basalt's, but not modelled by unicam"),
     ("info {bad.yaml}", r"bad\.yaml: not valid YAML: .*\(line 2, column 1\)"),
     ("info {empty.json}", r"empty\.json: the file is empty"),
     ("info {text.txt}", r"text\.txt: expected a calibration"),

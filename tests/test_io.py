@@ -117,6 +117,26 @@ EXAMPLES = {
         ),
         (640, 480),
     ),
+    # SVO's ATAN camera (rpg_svo camera_atan.yaml), Kalibr's pinhole-fov
+    "fov": ((383.013152, 382.39248, 344.7056, 244.32688, 0.932), (752, 480)),
+    # COLMAP's THIN_PRISM_FISHEYE oracle camera (TUM-VI's KB4 with tangential and prism terms)
+    "thin_prism_fisheye": (
+        (
+            190.97847715128717,
+            190.9733070521226,
+            254.93170605935475,
+            256.8974428996504,
+            0.0034823894022493434,
+            0.0007150348452162257,
+            0.0001,
+            -0.0002,
+            -0.0020532361418706202,
+            0.00020293673591811182,
+            0.0003,
+            -0.0001,
+        ),
+        (512, 512),
+    ),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),
@@ -124,10 +144,10 @@ EXAMPLES = {
 
 FORMAT_MODELS = {
     "unicam": sorted(set(EXAMPLES) | set(unicam.MODELS)),
-    "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4"],
-    "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei"],
-    "colmap": ["pinhole", "radtan", "kb4", "eucm", "opencv"],
-    "colmap-bin": ["pinhole", "radtan", "kb4", "eucm", "opencv"],
+    "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4", "fov"],
+    "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei", "fov"],
+    "colmap": ["pinhole", "radtan", "kb4", "eucm", "opencv", "fov", "thin_prism_fisheye"],
+    "colmap-bin": ["pinhole", "radtan", "kb4", "eucm", "opencv", "fov", "thin_prism_fisheye"],
     "camodocal": ["pinhole", "radtan", "kb4", "mei"],
     "orbslam3": ["pinhole", "radtan", "kb4", "opencv"],
     "ros": ["pinhole", "radtan", "kb4", "opencv"],
@@ -857,12 +877,12 @@ BASALT_ERRORS = [
     (
         "unknown-camera-type",
         mutate(lambda d: d["value0"]["intrinsics"][1].update(camera_type="fisheye")),
-        "value0.intrinsics[1].camera_type: camera_type 'fisheye' is unknown; unicam reads pinhole, ucm, eucm, ds, kb4",
+        "value0.intrinsics[1].camera_type: camera_type 'fisheye' is unknown; unicam reads pinhole, ucm, eucm, ds, kb4, fov",
     ),
     (
         "unmodelled-camera-type",
         mutate(lambda d: d["value0"]["intrinsics"][0].update(camera_type="pinhole-radtan8")),
-        "value0.intrinsics[0].camera_type: camera_type 'pinhole-radtan8' is Basalt's, but not modelled by unicam; unicam reads pinhole, ucm, eucm, ds, kb4",
+        "value0.intrinsics[0].camera_type: camera_type 'pinhole-radtan8' is Basalt's, but not modelled by unicam; unicam reads pinhole, ucm, eucm, ds, kb4, fov",
     ),
     (
         "missing-camera-type",
@@ -1006,7 +1026,7 @@ KALIBR_ERRORS = [
                 distortion_coeffs=[-0.3, 0.1, 0.0005, 0.0005],
             )
         ),
-        "cam1.distortion_model: camera_model 'omni' with distortion_model 'equidistant' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, omni+none, omni+radtan, ds+none, eucm+none",
+        "cam1.distortion_model: camera_model 'omni' with distortion_model 'equidistant' is not a camera unicam models; it reads pinhole+none, pinhole+radtan, pinhole+equidistant, pinhole+fov, omni+none, omni+radtan, ds+none, eucm+none",
     ),
     (
         "ds-radtan",
@@ -1018,18 +1038,17 @@ KALIBR_ERRORS = [
         mutate(lambda d: d["cam0"].update(camera_model="eucm", distortion_model="equidistant")),
         "cam0.distortion_model: camera_model 'eucm' with distortion_model 'equidistant' is not a camera unicam models",
     ),
-    pytest.param(
-        "pinhole-fov",
+    (
+        "omni-fov",
         mutate(
             lambda d: d["cam0"].update(
-                camera_model="pinhole",
-                intrinsics=[1.0] * 4,
+                camera_model="omni",
+                intrinsics=[1.0] * 5,
                 distortion_model="fov",
                 distortion_coeffs=[0.9],
             )
         ),
-        "cam0.distortion_model: pinhole/fov needs unicam model 'fov', not available",
-        marks=pytest.mark.pending_model("fov"),
+        "cam0.distortion_model: camera_model 'omni' with distortion_model 'fov' is not a camera unicam models",
     ),
     (
         "coefficients-for-none",

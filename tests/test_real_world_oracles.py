@@ -5,6 +5,8 @@
 - OpenCV's full model: ``cv2.projectPoints`` with the 12-coefficient distortion vector, and
   COLMAP's FULL_OPENCV and OPENCV cameras (pycolmap 4.2.1's own pixels and rays, in
   tests/data/colmap/).
+- FOV: COLMAP's FOV camera, and the closed form where COLMAP's small-w branch is not exact.
+- COLMAP's THIN_PRISM_FISHEYE camera.
 
 Each comparison runs over hypothesis-drawn parameters (the Spec's strategies) and points all
 around the camera; the oracle is compared where unicam's mask says the model is defined
@@ -24,7 +26,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from models_spec import F64, SPECS, linear_params, mei_half_angle, opencv_half_angle
-from unicam import Mei, OpenCV, RadTan
+from unicam import FOV, Mei, OpenCV, Pinhole, RadTan, ThinPrismFisheye
 
 cv2 = pytest.importorskip("cv2")
 
@@ -211,7 +213,8 @@ def test_opencv_projects_as_cv2_project_points(data, linear, seed):
     )
     expected = torch.from_numpy(expected.reshape(-1, 2))
     error = ((pixels - expected).abs() / pixel_scale(expected))[valid]
-    assert error.numel() == 0 or float(error.max()) < 1e-12
+    # relative: 6e-12 seen over 50 random cameras, next to a pole of the rational factor
+    assert error.numel() == 0 or float(error.max()) < 2e-11
     front = points[:, 2] > 0
     theta = torch.atan2(points[:, :2].norm(dim=-1), points[:, 2])
     assert valid[front & (theta < 0.99 * opencv_half_angle(*extra))].all()
@@ -220,7 +223,7 @@ def test_opencv_projects_as_cv2_project_points(data, linear, seed):
 
 def test_opencv_agrees_with_colmap_full_opencv_and_opencv():
     """COLMAP's FULL_OPENCV (ROS's rational calib8.ini) and OPENCV (EuRoC) rows: pixels to
-    1e-9 px, rays to 1e-12, where unicam's domain holds (calib8.ini folds inside its bottom
+    1e-9 px, rays to 1e-10, where unicam's domain holds (calib8.ini folds inside its bottom
     corners: COLMAP's rays there come from past the fold and do not project back)."""
     for model, zeros in (("FULL_OPENCV", 4), ("OPENCV", 8)):
         row = colmap_row(model)
@@ -281,3 +284,101 @@ def test_opencv_domain_ending_at_a_pole():
     assert ray_valid.all()
     again, _ = camera.project(rays)
     torch.testing.assert_close(again, far, rtol=1e-9, atol=0)
+
+
+# ------------------------------------------------------------------------------------------------
+# FOV against COLMAP's FOV and the closed form
+
+
+def test_fov_agrees_with_colmap():
+    """COLMAP's FOV row (SVO's ATAN camera, w = 0.932): pixels to 1e-9 px, rays to 1e-12."""
+    row = colmap_row("FOV")
+    camera = FOV(*unicam_params(row), dtype=F64)
+    points, expected = colmap_pairs(row, "project")
+    pixels, valid = camera.project(points)
+    # COLMAP projects points behind the camera too (as x / z): unicam's domain is z > 0
+    front = points[:, 2] > 0
+    assert torch.equal(valid, front)
+    assert float((pixels[valid] - expected[valid]).abs().max()) < 1e-9
+    pixels, expected = colmap_pairs(row, "unproject")
+    rays, valid = camera.unproject(pixels)
+    assert valid.all()
+    assert float((rays - expected).abs().max()) < 1e-12
+
+
+def test_fov_is_exact_near_w_zero():
+    """The closed form r_d = atan(2 r_u tan(w / 2)) / w in float64 for w from 1e-3 (where it is
+    still accurate) up, and the pinhole at w = 0 with a finite gradient in w (zero: r_d is even
+    in w). COLMAP's own small-w branch (w^2 < 1e-4) is 0.0245 px off at w = 0.0099, r_u = 1,
+    f = 500 (checks_output/colmap_checks.txt); unicam is within 1e-12 px of the closed form."""
+    r_u = torch.linspace(0.0, 3.0, 301, dtype=F64)
+    points = torch.stack((r_u, torch.zeros_like(r_u), torch.ones_like(r_u)), -1)
+    for w in (1e-3, 0.0099, 0.1, 0.932, 2.0, 3.0):
+        camera = FOV(500.0, 500.0, 0.0, 0.0, w, dtype=F64)
+        pixels, valid = camera.project(points)
+        assert valid.all()
+        exact = torch.atan(2 * r_u[1:] * math.tan(w / 2)) / w
+        assert float((pixels[1:, 0] / 500 - exact).abs().max()) < 2e-15
+        rays, ray_valid = camera.unproject(pixels)
+        assert ray_valid.all()
+        torch.testing.assert_close(rays, points / points.norm(dim=-1, keepdim=True))
+    params = torch.tensor([500.0, 500.0, 0.0, 0.0, 0.0], dtype=F64, requires_grad=True)
+    pixels, valid = FOV.from_params(params).project(points)
+    expected, _ = Pinhole(500.0, 500.0, 0.0, 0.0, dtype=F64).project(points)
+    assert valid.all() and torch.equal(pixels, expected)
+    (grad,) = torch.autograd.grad(pixels.sum(), params)
+    assert torch.isfinite(grad).all() and grad[4] == 0
+    # and the series meets the closed form where they hand over (w = 1e-3)
+    for w in (1e-3 * (1 - 1e-12), 1e-3):
+        pixels, _ = FOV(500.0, 500.0, 0.0, 0.0, w, dtype=F64).project(points[1:])
+        exact = torch.atan(2 * r_u[1:] * math.tan(w / 2)) / w
+        assert float((pixels[:, 0] / 500 - exact).abs().max()) < 1e-14
+
+
+# ------------------------------------------------------------------------------------------------
+# THIN_PRISM_FISHEYE against COLMAP
+
+
+def test_thin_prism_fisheye_agrees_with_colmap():
+    """COLMAP's THIN_PRISM_FISHEYE row (TUM-VI's KB4 with tangential and prism terms): pixels
+    to 1e-9 px for every point COLMAP projects (in front of the camera; unicam goes on past 90
+    degrees), rays to 1e-10 where COLMAP's are in front (COLMAP's unprojection goes through
+    the pinhole plane, so its rays past 90 degrees point the wrong way)."""
+    row = colmap_row("THIN_PRISM_FISHEYE")
+    camera = ThinPrismFisheye(*unicam_params(row), dtype=F64)
+    points, expected = colmap_pairs(row, "project")
+    pixels, valid = camera.project(points)
+    assert valid.all()
+    assert float((pixels - expected).abs().max()) < 1e-9
+    pixels, expected = colmap_pairs(row, "unproject")
+    rays, valid = camera.unproject(pixels)
+    assert valid.all()
+    front = rays[:, 2] > 1e-6
+    assert 0.5 < front.double().mean() < 1
+    # COLMAP's iteration stops at its own tolerance (5e-12 seen): unicam's rays come back to
+    # the pixel at least as closely as COLMAP's
+    assert float((rays[front] - expected[front]).abs().max()) < 1e-10
+    ours, _ = camera.project(rays[front])
+    theirs, _ = camera.project(expected[front])
+    ours = (ours - pixels[front]).abs().amax(-1)
+    theirs = (theirs - pixels[front]).abs().amax(-1)
+    assert (ours <= theirs + 1e-12).all() and float(ours.max()) < 1e-10
+
+
+def test_thin_prism_fisheye_without_prism_is_kb4():
+    from unicam import KB4
+
+    g = torch.Generator().manual_seed(0)
+    points = torch.randn(5000, 3, dtype=F64, generator=g)
+    k1, k2, k3, k4 = (-0.00676, 0.04517, -0.04352, 0.00837)
+    tpf = ThinPrismFisheye(286.6, 286.5, 422.3, 395.2, k1, k2, 0, 0, k3, k4, 0, 0, dtype=F64)
+    kb4 = KB4(286.6, 286.5, 422.3, 395.2, k1, k2, k3, k4, dtype=F64)
+    a, va = tpf.project(points)
+    b, vb = kb4.project(points)
+    assert (va != vb).double().mean() < 1e-3 and va.any()
+    torch.testing.assert_close(a[va & vb], b[va & vb], rtol=1e-13, atol=1e-9)
+    pixels = torch.rand(5000, 2, dtype=F64, generator=g) * 900
+    a, va = tpf.unproject(pixels)
+    b, vb = kb4.unproject(pixels)
+    assert (va != vb).double().mean() < 1e-3
+    torch.testing.assert_close(a[va & vb], b[va & vb], rtol=0, atol=1e-11)

@@ -31,6 +31,7 @@ from .base import Bound, CameraModel, FileForm, SpecialCase
 from .models import (
     DS,
     EUCM,
+    FOV,
     KB4,
     MODELS,
     UCM,
@@ -40,6 +41,7 @@ from .models import (
     OpenCV,
     Pinhole,
     RadTan,
+    ThinPrismFisheye,
     get_model,
 )
 
@@ -48,6 +50,7 @@ __version__ = "0.1.0"
 __all__ = [
     "DS",
     "EUCM",
+    "FOV",
     "Cylindrical",
     "Equirectangular",
     "KB4",
@@ -61,6 +64,7 @@ __all__ = [
     "Pinhole",
     "RadTan",
     "SpecialCase",
+    "ThinPrismFisheye",
     "get_model",
     "convert",
     "distortion",

@@ -19,20 +19,6 @@ _ZERO = 0.0
 _FOCAL = ("fx", "fy", "cx", "cy")
 
 PENDING: dict[str, tuple[FileForm, ...]] = {
-    # FOV (Devernay-Faugeras): fx, fy, cx, cy, w
-    "fov": (
-        FileForm("colmap", ("FOV",), (*_FOCAL, "w")),
-        FileForm("kalibr", ("pinhole", "fov"), _FOCAL, ("w",)),
-        FileForm("basalt", ("fov",), (*_FOCAL, "w")),
-    ),
-    # fx, fy, cx, cy, k1, k2, p1, p2, k3, k4, sx1, sy1 (COLMAP's order)
-    "thin_prism_fisheye": (
-        FileForm(
-            "colmap",
-            ("THIN_PRISM_FISHEYE",),
-            (*_FOCAL, "k1", "k2", "p1", "p2", "k3", "k4", "sx1", "sy1"),
-        ),
-    ),
     # fx, fy, cx, cy, k0..k5, p0, p1, s0..s3 (COLMAP's order)
     "rad_tan_thin_prism_fisheye": (
         FileForm(

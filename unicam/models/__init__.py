@@ -21,7 +21,7 @@ What a new model needs (tests/test_registry.py checks every point for every mode
 Example:
     >>> from unicam import MODELS
     >>> sorted(MODELS)
-    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'ucm']
+    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'fov', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'thin_prism_fisheye', 'ucm']
     >>> MODELS["eucm"].param_names
     ('fx', 'fy', 'cx', 'cy', 'alpha', 'beta')
 """
@@ -33,11 +33,13 @@ from .cylindrical import Cylindrical
 from .ds import DS
 from .equirectangular import Equirectangular
 from .eucm import EUCM
+from .fov import FOV
 from .kb4 import KB4
 from .mei import Mei
 from .opencv import OpenCV
 from .pinhole import Pinhole
 from .radtan import RadTan
+from .thin_prism_fisheye import ThinPrismFisheye
 from .ucm import UCM
 
 _REGISTERED = (
@@ -49,6 +51,8 @@ _REGISTERED = (
     RadTan,
     Mei,
     OpenCV,
+    FOV,
+    ThinPrismFisheye,
     Equirectangular,
     Cylindrical,
 )
@@ -85,6 +89,7 @@ def get_model(name: str | type[CameraModel]) -> type[CameraModel]:
 __all__ = [
     "DS",
     "EUCM",
+    "FOV",
     "KB4",
     "MODELS",
     "UCM",
@@ -94,5 +99,6 @@ __all__ = [
     "OpenCV",
     "Pinhole",
     "RadTan",
+    "ThinPrismFisheye",
     "get_model",
 ]
