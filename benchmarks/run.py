@@ -138,6 +138,25 @@ def best_times(functions: dict[str, Callable], rounds: int, sample: float, devic
     return best
 
 
+def last_level_cache_bytes() -> int | None:
+    """The size of the CPU's last-level cache in bytes (Linux: the highest cache level in
+    /sys/devices/system/cpu/cpu0/cache, else lscpu's; None where neither says)."""
+    levels = {}
+    for index in Path("/sys/devices/system/cpu/cpu0/cache").glob("index*"):
+        with contextlib.suppress(OSError, ValueError):
+            level = int((index / "level").read_text())
+            size = (index / "size").read_text().strip()
+            units = {"K": 2**10, "M": 2**20, "G": 2**30}
+            levels[level] = int(size[:-1]) * units[size[-1]] if size[-1] in units else int(size)
+    if levels:
+        return levels[max(levels)]
+    with contextlib.suppress(OSError, ValueError, subprocess.SubprocessError):
+        text = subprocess.run(["lscpu", "-B"], capture_output=True, text=True).stdout
+        sizes = [line.split(":")[1].split()[0] for line in text.splitlines() if " cache:" in line]
+        return max(int(size) for size in sizes) if sizes else None
+    return None
+
+
 def copy_bandwidth(nbytes: int, rounds: int, device: str, fresh: bool = False) -> float:
     """Bytes read + written per second by ``dst.copy_(src)`` of ``nbytes`` (``fresh``: by
     ``src.clone()``, into a newly allocated tensor, as every operation returns one)."""
@@ -215,9 +234,9 @@ def contenders(name: str, op: str, n: int, device: str, compiled: dict) -> dict[
     points, pixels = inputs(name, n, device)
     data = points if op.startswith("project") else pixels
     calls = {"unicam eager": _unicam_call(model, op), "naive eager": _naive_call(name, op)}
-    key = (name, op, device)
-    if key in compiled:
-        calls["unicam compiled"] = compiled[key]
+    for label in COMPILED:
+        if (name, op, device, label) in compiled:
+            calls[label] = compiled[(name, op, device, label)]
     if name == "pinhole":
         calls["kornia"] = _kornia_call(op)
     functions = {}
@@ -232,14 +251,25 @@ def contenders(name: str, op: str, n: int, device: str, compiled: dict) -> dict[
     return functions
 
 
-def compiled_call(name: str, op: str) -> Callable:
-    """unicam's operation under ``torch.compile`` (one compile for every N: dynamic shapes).
+# The compiled contenders: unicam's operation and the naive formula, each under torch.compile.
+COMPILED = ("unicam compiled", "naive compiled")
+
+
+def compiled_call(name: str, op: str, label: str = "unicam compiled") -> Callable:
+    """``label``'s operation under ``torch.compile`` (one compile for every N: dynamic shapes):
+    unicam's (``"unicam compiled"``) or the naive formula's (``"naive compiled"``), compiled
+    the same way, so that the two compare what inductor makes of each graph.
 
     Every model's call is the same Python function with another camera class in its closure,
     which dynamo counts as recompiles of one function: the limit is raised so that it never
     falls back to eager."""
     torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 256)
-    compiled = torch.compile(_unicam_call(CAMERAS[name][0], op), dynamic=True)
+    function = _unicam_call(CAMERAS[name][0], op) if label == "unicam compiled" else None
+    if label == "naive compiled":
+        function = _naive_call(name, op)
+    if function is None:
+        raise ValueError(f"label must be one of {COMPILED}, got {label!r}")
+    compiled = torch.compile(function, dynamic=True)
 
     def call(data, params):
         return compiled(data, params)
@@ -358,8 +388,8 @@ def memory_probe(name: str, op: str, label: str, n: int, device: str) -> int:
     """Peak bytes one forward + backward pass allocates beyond its inputs (run in a fresh
     process: see ``measure_memory``)."""
     compiled = {}
-    if label == "unicam compiled":
-        compiled[(name, op, device)] = compiled_call(name, op)
+    if label in COMPILED:
+        compiled[(name, op, device, label)] = compiled_call(name, op, label)
     step = contenders(name, op, n, device, compiled)[label]
     step()  # warm up: compile, lazy initialisation
     gc.collect()
@@ -470,9 +500,19 @@ def meta(args) -> dict:
         "python": platform.python_version(),
         "cuda": torch.cuda.get_device_name() if torch.cuda.is_available() else None,
         "load_average": os.getloadavg() if hasattr(os, "getloadavg") else None,
-        "command": "python benchmarks/run.py"
+        "isa": torch.backends.cpu.get_cpu_capability(),
+        "command": (
+            f"ATEN_CPU_CAPABILITY={os.environ['ATEN_CPU_CAPABILITY']} "
+            if os.environ.get("ATEN_CPU_CAPABILITY")
+            else ""
+        )
+        + "python benchmarks/run.py"
         + (" --quick" if args.quick else "")
-        + (f" --threads {args.threads}" if args.threads else ""),
+        + (f" --threads {args.threads}" if args.threads else "")
+        + (f" --sizes {args.sizes_text}" if args.sizes_text else "")
+        + (f" --models {args.models_text}" if args.models_text != ",".join(CAMERAS) else "")
+        + (f" --only {args.only}" if args.only != "throughput,memory,maps" else "")
+        + (f" --ops '{','.join(args.ops)}'" if tuple(args.ops) != OPS else ""),
         "quick": args.quick,
     }
 
@@ -500,19 +540,20 @@ def run_throughput(args, devices, bandwidth, results) -> None:
     for device in devices:
         compiled = {}
         for name in args.models:
-            for op in OPS:
-                key = (name, op, device)
-                if args.no_compile:
-                    continue
-                compiled[key] = compiled_call(name, op)
-                data, params = _probe_inputs(name, op, device)
-                start = time.perf_counter()
-                if op.endswith("fwd+bwd"):  # the forward and backward graphs
-                    _with_backward(compiled[key], data, params, 2 if op.startswith("p") else 3)()
-                else:
-                    compiled[key](data, params)
-                results["compile_seconds"][f"{name} {op} {device}"] = time.perf_counter() - start
-            for op in OPS:
+            for op in args.ops:
+                for label in () if args.no_compile else COMPILED:
+                    key = (name, op, device, label)
+                    compiled[key] = compiled_call(name, op, label)
+                    data, params = _probe_inputs(name, op, device)
+                    start = time.perf_counter()
+                    if op.endswith("fwd+bwd"):  # the forward and backward graphs
+                        width = 2 if op.startswith("p") else 3
+                        _with_backward(compiled[key], data, params, width)()
+                    else:
+                        compiled[key](data, params)
+                    seconds = time.perf_counter() - start
+                    results["compile_seconds"][f"{name} {op} {device} {label}"] = seconds
+            for op in args.ops:
                 for n in sizes:
                     times = best_times(
                         contenders(name, op, n, device, compiled), rounds, sample, device
@@ -521,8 +562,10 @@ def run_throughput(args, devices, bandwidth, results) -> None:
                         row = {"device": device, "model": name, "op": op, "impl": label, "n": n}
                         row["ns_per_point"] = seconds / n * 1e9
                         row["points_per_s"] = n / seconds
-                        limit = bandwidth[device]["working_set"] / BYTES[op]
+                        limit = bandwidth[device]["large"] / BYTES[op]
                         row["fraction_of_bound"] = row["points_per_s"] / limit
+                        cached = bandwidth[device]["working_set"] / BYTES[op]
+                        row["fraction_of_cached_bound"] = row["points_per_s"] / cached
                         results["throughput"].append(row)
                     print(
                         f"  {device} {name:7s} {op:18s} N={n:<8d}"
@@ -539,8 +582,10 @@ def _probe_inputs(name, op, device):
 
 
 def run_memory(args, devices, results) -> None:
-    n = max(args.sizes[-1], 100_000)  # below, the allocator's small blocks blur the peak
-    labels = ["unicam eager", "naive eager"] + ([] if args.no_compile else ["unicam compiled"])
+    # below 1e5 the allocator's small blocks blur the peak; above 1e6 the naive iterations'
+    # saved tensors outgrow a small machine's memory
+    n = max(min(args.sizes[-1], 1_000_000), 100_000)
+    labels = ["unicam eager", "naive eager"] + ([] if args.no_compile else list(COMPILED))
     for device in devices:
         for name in args.models:
             for op in ("project fwd+bwd", "unproject fwd+bwd"):
@@ -610,10 +655,32 @@ def targets(results) -> list[dict]:
         if eager and fast:
             ratio = eager["ns_per_point"] / fast["ns_per_point"]
             rows.append({"target": f"{name} project: compiled vs eager, speed", "ratio": ratio,
-                         "goal": ">= 3", "pass": ratio >= 3})  # fmt: skip
-            fraction = fast["fraction_of_bound"]
-            rows.append({"target": f"{name} project: compiled, fraction of the bandwidth bound",
-                         "ratio": fraction, "goal": ">= 0.333", "pass": fraction >= 1 / 3})  # fmt: skip
+                         "goal": ">= 3", "pass": ratio >= 3, "n": n})  # fmt: skip
+            fraction = fast["fraction_of_cached_bound"]
+            rows.append({"target": f"{name} project: compiled, fraction of the working set's bound",
+                         "ratio": fraction, "goal": ">= 0.333", "pass": fraction >= 1 / 3, "n": n})  # fmt: skip
+    # issue 20: unicam compiled against the naive formula compiled, at every N from 1e5 (or
+    # the largest N of a smaller run), and the compiled projection at the largest N against
+    # the bandwidth beyond the cache
+    sizes = sorted({r["n"] for r in results["throughput"]})
+    for name in models:
+        for op in OPS:
+            for size in [s for s in sizes if s >= 100_000] or sizes[-1:]:
+                get_n = lambda **m: _lookup(results, "throughput", device="cpu", n=size, **m)  # noqa: E731,B023
+                ours, theirs = (
+                    get_n(model=name, op=op, impl="unicam compiled"),
+                    get_n(model=name, op=op, impl="naive compiled"),
+                )
+                if ours and theirs:
+                    ratio = theirs["ns_per_point"] / ours["ns_per_point"]
+                    rows.append({"target": f"{name} {op}: unicam compiled vs naive compiled, speed",
+                                 "ratio": ratio, "goal": ">= 1", "pass": ratio >= 1, "n": size})  # fmt: skip
+        if name in ("pinhole", "ucm", "eucm", "ds"):
+            fast = get(model=name, op="project", impl="unicam compiled")
+            if fast:
+                fraction = fast["fraction_of_bound"]
+                rows.append({"target": f"{name} project: compiled, fraction of the bandwidth bound",
+                             "ratio": fraction, "goal": ">= 0.5", "pass": fraction >= 0.5, "n": n})  # fmt: skip
     cv = get(model="ucm", op="project", impl="cv2.omnidir.projectPoints")
     for label in ("unicam eager", "unicam compiled"):
         ours = get(model="ucm", op="project", impl=label)
@@ -622,8 +689,12 @@ def targets(results) -> list[dict]:
             rows.append({"target": f"ucm project: {label} vs cv2.omnidir.projectPoints, speed",
                          "ratio": ratio, "goal": ">= 10", "pass": ratio >= 10})  # fmt: skip
     for row in rows:
-        row["n"] = n
+        row.setdefault("n", n)
     return rows
+
+
+def _mib(nbytes: int | None) -> str:
+    return f"{nbytes / 2**20:.0f} MiB" if nbytes else "unknown"
 
 
 def _si(n: int) -> str:
@@ -634,7 +705,8 @@ def _si(n: int) -> str:
 def markdown(results) -> str:
     m = results["meta"]
     lines = [
-        f"Measured {m['date']} on {m['cpu']} ({m['cores']} cores, {m['threads']} torch threads), "
+        f"Measured {m['date']} on {m['cpu']} ({m['cores']} cores, {m['threads']} torch threads, "
+        f"ATen CPU capability {m.get('isa')}), "
         f"torch {m['torch']}, OpenCV {m['opencv']}, kornia {m['kornia']}, Python {m['python']}"
         + (f", {m['cuda']}" if m["cuda"] else "")
         + f"; load average at the start {', '.join(f'{x:.1f}' for x in m['load_average'])}.",
@@ -645,9 +717,11 @@ def markdown(results) -> str:
     for device, values in bw.items():
         lines.append(
             f"Memory-copy bandwidth ({device}, bytes read + written): "
-            f"{values['working_set'] / 1e9:.1f} GB/s for a {values['working_set_bytes'] / 2**20:.0f} MiB "
-            f"buffer (the 1e6-point working set; the bound below), {values['large'] / 1e9:.1f} GB/s "
-            f"for {values['large_bytes'] / 2**20:.0f} MiB; {values['fresh_output'] / 1e9:.1f} GB/s "
+            f"{values['large'] / 1e9:.1f} GB/s for {values['large_bytes'] / 2**20:.0f} MiB buffers "
+            f"(at least 4x the last-level cache, {_mib(results.get('last_level_cache_bytes'))}: "
+            f"the bound below), {values['working_set'] / 1e9:.1f} GB/s for a "
+            f"{values['working_set_bytes'] / 2**20:.0f} MiB buffer (the 1e6-point working set, "
+            f"which may sit in the cache); {values['fresh_output'] / 1e9:.1f} GB/s "
             "for the working set copied into a new tensor (`clone`: the fresh pages an "
             "operation's result lands in cost extra)."
         )
@@ -661,9 +735,10 @@ def markdown(results) -> str:
                 f"### Throughput, float32, {device}",
                 "",
                 "ns per point at each N (lower is better); at N = " + _si(top) + ": million points "
-                "per second, the fraction of the bandwidth-bound limit (copy bandwidth over the "
-                "bytes a point moves: 21 for project and unproject, 41 with the backward pass) "
-                "and the time relative to unicam eager (above 1: slower than unicam eager).",
+                "per second, the fraction of the bandwidth-bound limit (the copy bandwidth beyond "
+                "the last-level cache over the bytes a point moves: 21 for project and "
+                "unproject, 41 with the backward pass) and the time relative to unicam eager "
+                "(above 1: slower than unicam eager).",
                 "",
                 "| model | operation | implementation | "
                 + " | ".join(f"ns/pt N={_si(n)}" for n in sizes)
@@ -704,15 +779,16 @@ def markdown(results) -> str:
             "",
             f"MiB beyond the inputs; {memory_method('cpu')}.",
             "",
-            "| device | model | operation | unicam eager | naive eager | unicam compiled | unicam / naive |",
-            "|---|---|---|---:|---:|---:|---:|",
+            "| device | model | operation | unicam eager | naive eager | unicam compiled "
+            "| naive compiled | unicam / naive |",
+            "|---|---|---|---:|---:|---:|---:|---:|",
         ]
         for device in sorted({r["device"] for r in results["memory"]}):
             for name in CAMERAS:
                 for op in ("project fwd+bwd", "unproject fwd+bwd"):
                     cells = []
                     values = {}
-                    for label in ("unicam eager", "naive eager", "unicam compiled"):
+                    for label in ("unicam eager", "naive eager", *COMPILED):
                         r = _lookup(results, "memory", device=device, model=name, op=op, impl=label)
                         values[label] = r["peak_bytes"] if r else None
                         cells.append(f"{values[label] / 2**20:.1f}" if values[label] else "")
@@ -745,14 +821,19 @@ def markdown(results) -> str:
         lines.append("")
     if results["targets"]:
         lines += [
-            "### Targets (issue 6), CPU, N = " + _si(results["targets"][0]["n"]),
+            "### Targets (issues 6 and 20), CPU",
             "",
-            "| target | measured | goal | |",
-            "|---|---:|---|---|",
+            "Speed targets are ratios of times (above 1: unicam is faster); fractions of the bound "
+            "are of the copy bandwidth beyond the last-level cache (issue 20) or of the "
+            "1e6-point working set's (issue 6, which measured it that way).",
+            "",
+            "| target | N | measured | goal | |",
+            "|---|---:|---:|---|---|",
         ]
         for t in results["targets"]:
             lines.append(
-                f"| {t['target']} | {t['ratio']:.2f} | {t['goal']} | {'pass' if t['pass'] else 'miss'} |"
+                f"| {t['target']} | {_si(t['n'])} | {t['ratio']:.2f} | {t['goal']} "
+                f"| {'pass' if t['pass'] else 'miss'} |"
             )
         lines.append("")
     if results["opencv_agreement"]:
@@ -779,6 +860,8 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--only", default="throughput,memory,maps", help="sections: throughput, memory, maps"
     )
+    parser.add_argument("--ops", default=",".join(OPS), help="comma-separated operations")
+    parser.add_argument("--sizes", default=None, help="comma-separated N (default 1e3,...,1e7)")
     parser.add_argument("--rounds", type=int, default=None, help="timing rounds (default 7)")
     parser.add_argument("--no-compile", action="store_true", help="skip torch.compile")
     parser.add_argument("--cpu-only", action="store_true", help="skip CUDA even if present")
@@ -796,12 +879,26 @@ def main(argv=None) -> None:
         if name not in CAMERAS:
             parser.error(f"unknown model {name!r}; choose from {', '.join(CAMERAS)}")
     sections = set(args.only.split(","))
-    args.sizes = [1_000, 10_000] if args.quick else [1_000, 100_000, 1_000_000]
+    args.ops = [op for op in args.ops.split(",") if op]
+    for op in args.ops:
+        if op not in OPS:
+            parser.error(f"unknown operation {op!r}; choose from {', '.join(OPS)}")
+    args.sizes_text, args.models_text = args.sizes, ",".join(args.models)
+    if args.sizes:
+        args.sizes = [int(float(n)) for n in args.sizes.split(",")]
+    else:
+        args.sizes = [1_000, 10_000] if args.quick else [1_000, 100_000, 1_000_000, 10_000_000]
     devices = ["cpu"] + (["cuda"] if torch.cuda.is_available() and not args.cpu_only else [])
     results = {"meta": meta(args), "bandwidth": {}, "throughput": [], "memory": [], "maps": []}
     results.update({"targets": [], "compile_seconds": {}, "opencv_agreement": {}})
-    working_set = args.sizes[-1] * BYTES["project"]
-    large = (64 if args.quick else 1024) * 2**20
+    working_set = min(args.sizes[-1], 1_000_000) * BYTES["project"]
+    # The bound: a copy far beyond the last-level cache (4x it, at least 1 GiB), so that it
+    # measures the memory, not the cache; the 1e6-point working set may fit the cache.
+    llc = last_level_cache_bytes()
+    large = max(4 * (llc or 0), 2**30)
+    results["last_level_cache_bytes"] = llc
+    print(f"  last-level cache {llc} bytes; bound measured on {large} byte buffers",
+          file=sys.stderr)  # fmt: skip
     for device in devices:
         rounds = 3 if args.quick else 10
         results["bandwidth"][device] = {
@@ -811,6 +908,7 @@ def main(argv=None) -> None:
             "large": copy_bandwidth(large, rounds, device),
             "large_bytes": large,
         }
+        gc.collect()
     results["memory_method"] = {device: memory_method(device) for device in devices}
     for name in args.models:
         agreement = opencv_agreement(name)
