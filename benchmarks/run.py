@@ -7,15 +7,18 @@
 What it measures, in one process (so that every ratio compares numbers taken side by side):
 
 - the machine's memory-copy bandwidth (``Tensor.copy_``, bytes read + written per second), for
-  a buffer the size of the 1e6-point working set and for one far larger than any cache;
+  a buffer the size of the 1e6-point working set and for buffers 4 times the last-level cache
+  (at least 1 GiB), the bound;
 - per model (EuRoC cam0 calibrations; the T265 for KB4), float32: ``project``, ``unproject``
   and the forward + backward pass of each (gradients for the points or pixels and the
-  parameters), at N = 1e3, 1e5, 1e6 points, for unicam eager, unicam under
-  ``torch.compile``, the naive reference of ``benchmarks/naive.py`` and the peers that
+  parameters), at N = 1e3, 1e5, 1e6, 1e7 points, for unicam eager, unicam under
+  ``torch.compile``, the naive reference of ``benchmarks/naive.py``, eager and under
+  ``torch.compile`` (compiled as unicam is: dynamic shapes), and the peers that
   implement the same model: cv2.omnidir (UCM), cv2.fisheye (KB4), cv2 projectPoints /
   undistortPoints (RadTan and, distortion-free, Pinhole), kornia (Pinhole);
-- each result as a fraction of the bandwidth-bound limit, the copy bandwidth over the bytes
-  a point must move (float32 in and out, one byte of mask: see ``BYTES``);
+- each result as a fraction of the bandwidth-bound limit, the copy bandwidth beyond the
+  cache over the bytes a point must move (float32 in and out, one byte of mask: see
+  ``BYTES``);
 - the peak memory of forward + backward at 1e6 points, each in a fresh subprocess (Linux:
   the rise of the peak resident set, VmHWM, over the resident set before the call, with
   glibc's malloc returning freed blocks at once; on CUDA torch's own peak counter);
@@ -27,8 +30,9 @@ Times are the best of several rounds in which the contenders take turns, so that
 other processes, which only ever slows a run down, distorts the ratios as little as possible.
 The inputs are points that every model sees (rays of pixels spread over the image, at depths
 of 1 to 10), the outputs all valid, as in a training batch. It prints markdown tables and
-the targets of issue 6 as measured ratios, writes everything to a JSON file (``--out``) and
+the targets of issues 6 and 20 as measured ratios, writes everything to a JSON file (``--out``) and
 the tables to docs/generated/benchmarks.md (``--markdown``), which docs/benchmarks.md shows.
+``--models``, ``--ops`` and ``--sizes`` run a subset.
 """
 
 from __future__ import annotations
