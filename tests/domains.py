@@ -122,8 +122,9 @@ def _normalised(params, pixels: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]
     return mx / M, my / M, (sx / M) ** 2 + (sy / M) ** 2, (1 / M) ** 2
 
 
-def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
-    """The margin of each pixel from the unprojection domain's boundary."""
+def unproject_margin(name: str, params, pixels: Tensor, dtype: torch.dtype = F64) -> Tensor:
+    """The margin of each pixel from the unprojection domain's boundary, for a camera
+    computing in ``dtype`` (FOV's domain stops where its ray is within eps of z = 0)."""
     mx, my, size2, one = _normalised(params, pixels)
     r2 = mx * mx + my * my
     extra = tuple(float(v) for v in params[4:])
@@ -156,7 +157,7 @@ def unproject_margin(name: str, params, pixels: Tensor) -> Tensor:
         u, v = pixels.to(F64).unbind(-1)
         sx, sy = (u.abs() + abs(cx)) / fx, (v.abs() + abs(cy)) / fy
         inverse = 1 / torch.maximum(torch.maximum(sx, sy), torch.ones_like(sx))
-        r_max = fov_r_max(extra[0])
+        r_max = fov_r_max(extra[0], torch.finfo(dtype).eps)
         return (r_max * inverse - r2.sqrt()) / (r_max * inverse + size2.sqrt())
     if name == "kb4":
         r2_max = kb4_r2_max(*extra)
@@ -208,5 +209,5 @@ def broadcast_margin(
         if kind == "project":
             out[rows] = project_margin(name, row.tolist(), flat_inputs[rows], dtype)
         else:
-            out[rows] = unproject_margin(name, row.tolist(), flat_inputs[rows])
+            out[rows] = unproject_margin(name, row.tolist(), flat_inputs[rows], dtype)
     return out.reshape(shape)

@@ -365,10 +365,10 @@ def tpf_r2_along(*args) -> np.ndarray:
     return image_r2_along(lambda x, y: tpf_distort(*k, x, y), tpf_r_max(*k), phi)
 
 
-def fov_r_max(w: float) -> float:
+def fov_r_max(w: float, eps: float = 2.0**-52) -> float:
     """FOV's unprojection radius: r_d = atan(2 tan(w / 2) r_u) / w at r_u = 1 / eps (where a
     ray stops being in front by a relative epsilon), below pi / (2 w)."""
-    return min(math.pi / 2, math.atan(2 * math.tan(w / 2) / 2.0**-52)) / w
+    return min(math.pi / 2, math.atan(2 * math.tan(w / 2) / eps)) / w
 
 
 @dataclass

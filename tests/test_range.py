@@ -115,7 +115,9 @@ def test_every_finite_pixel_unprojects_to_finite_rays_and_gradients(
     ):  # the iterative ones: their own tests
         compute = torch.promote_types(camera_dtype, dtype)
         compute = torch.float64 if compute == torch.float64 else torch.float32
-        margin = broadcast_margin("unproject", model.name, params.detach(), pixels.detach())
+        margin = broadcast_margin(
+            "unproject", model.name, params.detach(), pixels.detach(), compute
+        )
         if model.name == "ds" and abs(float(params.detach()[4])) == 1:
             # past 8 far_radius a pixel is pulled in, and DS at xi = +-1 with alpha below
             # 1 / far_radius has its s = 0 circle (r = 1 / alpha) beyond: docs/conventions.md
