@@ -26,7 +26,9 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 # The trainer's CPU preset (2 cores, about 10 minutes per model); on a GPU pass the paper's
 # settings instead: --preset paper (384x256, batch 16, 50 epochs, width 32).
-DEFAULTS = ["--preset", "cpu", "--quiet"]
+# --init size: this table is the learned route alone (the trainer's default start is the
+# geometric calibrator's camera; benchmarks/selfcalib_routes.py compares the two).
+DEFAULTS = ["--preset", "cpu", "--quiet", "--init", "size"]
 
 
 def load_trainer():

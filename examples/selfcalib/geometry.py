@@ -20,7 +20,14 @@ import torch
 from torch import Tensor
 
 from unicam import CameraModel
-from unicam.calib import CalibrationRefused, Reconstruction, adjust, calibrate_tracks, track
+from unicam.calib import (
+    CalibrationOptions,
+    CalibrationRefused,
+    Reconstruction,
+    adjust,
+    calibrate_tracks,
+    track,
+)
 from unicam.calib.geometry import triangulate
 
 F64 = torch.float64
@@ -161,13 +168,18 @@ class GeometricStart:
 
 def start_from_geometry(sequence, model: type[CameraModel], holdout: int = 5, log=print):
     """Track ``sequence.frames`` (the training resolution), hold every ``holdout``-th track
-    out for the guard, calibrate from the rest; a ``GeometricStart``."""
+    out for the guard, calibrate from the rest (never refused for its predicted uncertainty
+    alone: that is reported as ``predicted_mapping_error_px``); a ``GeometricStart``."""
     clock = time.perf_counter()
     frames = [frame[0].numpy() for frame in sequence.frames]
     try:
         tracks = track(frames)
         chosen = tracks.track % holdout == holdout - 1
-        calibration = calibrate_tracks(tracks.subset(~chosen), model)
+        # No refusal for a large predicted uncertainty: a loosely determined camera is still a
+        # far better start than the size guess, its uncertainty is reported, and the guard
+        # watches what the learned stage does with it.
+        options = CalibrationOptions(max_uncertainty=None)
+        calibration = calibrate_tracks(tracks.subset(~chosen), model, options=options)
     except CalibrationRefused as refusal:
         return GeometricStart(None, None, refused=str(refusal), seconds=time.perf_counter() - clock)
     registered = np.zeros(len(tracks.keyframes), dtype=bool)

@@ -464,13 +464,13 @@ def _geometric(args, sequences, world, quiet: bool, use_guard: bool) -> dict:
                         flush=True,
                     )
     if args.init == "geometry":
-        refused = [n for n, g in found.items() if g.camera is None]
-        if refused and world.main:
-            print(
-                f"--init geometry: no calibration for {', '.join(refused)}; those start from "
-                "the size guess (--init size)",
-                file=sys.stderr,
-            )
+        for name, result in found.items():
+            if result.camera is None:
+                print(
+                    f"--init geometry: the calibrator refused {name} ({result.refused}); it "
+                    "starts from the size guess (--init size)",
+                    file=sys.stderr,
+                )
     cameras = world.broadcast({n: g.camera for n, g in found.items()})
     if not world.main:
         from .geometry import GeometricStart
