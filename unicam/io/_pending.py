@@ -1,14 +1,12 @@
-"""PENDING: the file forms of the models that are being added on their own branch (issue 17).
+"""The file forms of models unicam does not have yet (issue 17: COLMAP's
+RAD_TAN_THIN_PRISM_FISHEYE, Meta Aria's model).
 
 Each entry is what the model's class will declare in ``files`` (its ``FileForm`` per format).
-Until a model is registered (``unicam.MODELS``), a file that needs it is refused by the model's
-name ("needs unicam model 'mei', not available"); once it is, these forms are used as they are.
-When the models merge, move each model's tuple into its class (``files = (...)``) and delete
-its entry here; ``tests/conftest.py``'s ``needs_model`` gate goes with the last one.
-
-The forms of a key shared with a registered model come after the registered one (the
-narrower, whose ``fixed`` values a file must have): ORB-SLAM3's PinHole with ``k3`` 0 is
-RadTan, with any other ``k3`` the OpenCV model.
+Until the model is registered (``unicam.MODELS``), a file that needs it is refused by the
+model's name ("needs unicam model 'rad_tan_thin_prism_fisheye', not available"); once it is,
+these forms are used as they are. When the model lands, move its tuple into its class
+(``files = (...)``) and delete its entry here (tests/conftest.py's ``needs_model`` and
+``pending_model`` markers gate the tests that depend on it).
 """
 
 from __future__ import annotations
