@@ -382,6 +382,17 @@ class _Reader:
                 )
         return {name: self.number(values[name], f"{where}.{name}") for name in names}
 
+    def size_fields(self, mapping: dict, keys: Sequence[str]) -> tuple[int, int]:
+        """The image size from two fields of ``mapping`` (``("image_width", "image_height")``),
+        each a positive integer, or an error naming the field."""
+        size = []
+        for key in keys:
+            value = self.require(mapping, key, "")
+            if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
+                raise self.error(key, f"expected a positive integer, got {value!r}")
+            size.append(value)
+        return size[0], size[1]
+
     def size(self, value: Any, where: str) -> tuple[int, int]:
         values = self.sequence(value, where)
         if len(values) != 2:

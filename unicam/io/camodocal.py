@@ -74,14 +74,9 @@ def _read_camodocal(reader: _Reader, document: dict) -> tuple[list[_Parsed], Met
         for key in fields:
             where = f"{group}.{key}"
             flat.append(reader.number(reader.require(entry, key, group, f" for {name}"), where))
-    size = []
-    for key in ("image_width", "image_height"):
-        value = reader.require(document, key, "")
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise reader.error(key, f"expected a positive integer, got {value!r}")
-        size.append(value)
+    size = reader.size_fields(document, ("image_width", "image_height"))
     values = dict(zip(names, flat, strict=True))
-    camera = _decode(reader, forms, values, "projection_parameters", tuple(size))
+    camera = _decode(reader, forms, values, "projection_parameters", size)
     used = {"model_type", "image_width", "image_height", *(g for g, _ in _LAYOUT[name])}
     file = {k: v for k, v in document.items() if k not in used}
     return [camera], Metadata("camodocal", file, [])

@@ -52,12 +52,7 @@ def _read_orbslam3(reader: _Reader, document: dict) -> tuple[list[_Parsed], Meta
         )
     first = "Camera1" if version is not None else "Camera"
     prefixes = [first] + (["Camera2"] if "Camera2.fx" in document else [])
-    size = []
-    for key in ("Camera.width", "Camera.height"):
-        value = reader.require(document, key, "")
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise reader.error(key, f"expected a positive integer, got {value!r}")
-        size.append(value)
+    size = reader.size_fields(document, ("Camera.width", "Camera.height"))
     names = forms[0].intrinsics + forms[0].distortion
     parsed, used = [], {"Camera.type", "Camera.width", "Camera.height"}
     for prefix in prefixes:
@@ -71,7 +66,7 @@ def _read_orbslam3(reader: _Reader, document: dict) -> tuple[list[_Parsed], Meta
                 reader.require(document, key, "", f" for Camera.type {camera_type!r}"), key
             )
             used.add(key)
-        parsed.append(_decode(reader, forms, values, f"{prefix}.fx", tuple(size)))
+        parsed.append(_decode(reader, forms, values, f"{prefix}.fx", size))
     file = {k: v for k, v in document.items() if k not in used}
     return parsed, Metadata("orbslam3", file, [])
 

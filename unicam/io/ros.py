@@ -72,13 +72,8 @@ def _read_ros(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metadata]
         )
     values = dict(zip(forms[0].intrinsics, (k[0], k[4], k[2], k[5]), strict=True))
     values.update(zip(names, coefficients, strict=True))
-    size = []
-    for key in ("image_width", "image_height"):
-        value = reader.require(document, key, "")
-        if isinstance(value, bool) or not isinstance(value, int) or value <= 0:
-            raise reader.error(key, f"expected a positive integer, got {value!r}")
-        size.append(value)
-    camera = _decode(reader, forms, values, "distortion_model", tuple(size))
+    size = reader.size_fields(document, ("image_width", "image_height"))
+    camera = _decode(reader, forms, values, "distortion_model", size)
     file = {key: value for key, value in document.items() if key not in _CAMERA_KEYS}
     return [camera], Metadata("ros", file, [])
 
