@@ -152,6 +152,34 @@ M = Mutation
 MUTATIONS: list[Mutation] = [
     # -- models: formulas and masks ------------------------------------------------------------
     M(
+        "pinhole-invalid-denominator-one",
+        "unicam/models/pinhole.py",
+        "torch.where(valid, z, largest.add_(1))",
+        "torch.where(valid, z, 1.0)",
+        "pinhole points outside the domain divided by 1: a huge x or y overflows the pixel",
+        first=(
+            "tests/test_range.py::test_every_finite_point_projects_to_finite_pixels_and_gradients",
+        ),
+    ),
+    M(
+        "pinhole-margin-dropped",
+        "unicam/models/pinhole.py",
+        "valid = z.detach() > largest * epsilon(z.dtype)",
+        "valid = z.detach() > largest * 0",
+        "pinhole domain z > 0 without the relative epsilon: x / z overflows next to the plane",
+        first=("tests/test_oracles.py::test_outputs_are_finite_next_to_the_z_zero_plane",),
+    ),
+    M(
+        "pinhole-quotient-gradient-unsaturated",
+        "unicam/numerics.py",
+        "(grad / z).clamp_(-big, big) for grad in (grad_x, grad_y, along.clamp_(-big, big))",
+        "(grad / z) for grad in (grad_x, grad_y, along)",
+        "pinhole gradients next to the camera centre overflow to inf instead of saturating",
+        first=(
+            "tests/test_range.py::test_every_finite_point_projects_to_finite_pixels_and_gradients",
+        ),
+    ),
+    M(
         "pinhole-unproject-norm",
         "unicam/models/pinhole.py",
         "inverse = torch.rsqrt(r2 + 1)",
@@ -162,9 +190,9 @@ MUTATIONS: list[Mutation] = [
     M(
         "pinhole-mask-no-epsilon",
         "unicam/numerics.py",
-        "return (z > squared.sqrt_().mul_(epsilon(x.dtype))) & nonzero",
-        "return (z > 0) & nonzero",
-        "pinhole domain z > 0 without the relative epsilon: 1/z overflows next to the plane",
+        "valid = along > squared.mul_(epsilon(x.dtype) ** 2)",
+        "valid = along > squared.mul_(0.0)",
+        "in_front (FOV's domain) z > 0 without the relative epsilon: 1/z overflows next to the plane",
         first=("tests/test_oracles.py::test_outputs_are_finite_next_to_the_z_zero_plane",),
     ),
     M(

@@ -1,5 +1,7 @@
+import importlib.util
 import os
 import random
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -8,22 +10,12 @@ from hypothesis import HealthCheck, settings
 
 
 def _inductor_cache_per_instruction_set() -> None:
-    """One inductor cache folder per instruction set ATen dispatches to.
-
-    torch's compiled-graph cache keys a graph's generated code by the graph, the inductor
-    config and the compiler flags, but not by the vector width the code generator assumed, so
-    with one shared folder a kernel generated under AVX-512 is reused under
-    ATEN_CPU_CAPABILITY=avx2 and compiled with AVX2 flags (half of every bool store is then
-    never written), and the reverse overruns its buffers and corrupts the heap. The suite runs
-    under several settings in one CI job (dev.py test), so it keeps their caches apart; an
-    explicit TORCHINDUCTOR_CACHE_DIR is left alone.
-    """
-    if "TORCHINDUCTOR_CACHE_DIR" in os.environ:
-        return
-    from torch._inductor.runtime.cache_dir_utils import default_cache_dir
-
-    capability = torch.backends.cpu.get_cpu_capability().lower()
-    os.environ["TORCHINDUCTOR_CACHE_DIR"] = f"{default_cache_dir()}_unicam_{capability}"
+    """One inductor cache folder per instruction set (benchmarks/isa_cache.py says why)."""
+    path = Path(__file__).resolve().parent.parent / "benchmarks" / "isa_cache.py"
+    spec = importlib.util.spec_from_file_location("isa_cache", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.separate()
 
 
 _inductor_cache_per_instruction_set()

@@ -236,6 +236,10 @@ class CameraModel:
     # domain), so that pixels past ``far_radius`` may be pulled in along their direction; such
     # a model calls a pixel past 8 ``far_radius`` invalid, which tells the driver to do so.
     far_rays_converge: ClassVar[bool] = False
+    # Whether ``_project`` itself holds over the whole finite float range, so that the drivers
+    # neither rescale points by powers of two nor look for extreme ones (the pinhole's, whose
+    # domain and quotients need no squares). Compiled code then has no scaling to pay for.
+    whole_range: ClassVar[bool] = False
     # How the calibration-file formats name the model (see FileForm) and the models it contains
     # exactly (see SpecialCase): io's tables and convert's embeddings come from these.
     files: ClassVar[tuple[FileForm, ...]] = ()
@@ -719,6 +723,8 @@ class CameraModel:
             (tensor([320.0000, 560.2830]), tensor([240., 240.]), tensor([True, True]))
         """
         params, (x, y, z), out_dtype = self._prepare_planes((x, y, z), "x, y, z", "points")
+        if self.whole_range:
+            return self._planes_projected(params, x, y, z, out_dtype)
         if fastpath.always_scale(x):
             x, y, z = scale_planes(x, y, z)
             return self._planes_projected(params, x, y, z, out_dtype)
@@ -792,6 +798,8 @@ class CameraModel:
         """
         params, points, out_dtype = self._prepare(points, 3, "points")
         core = type(self)._project_points
+        if self.whole_range:
+            return evaluate(core, points, params, out_dtype)
         if fastpath.always_scale(points):
             return evaluate(core, scale_points(points), params, out_dtype)
         pixels, valid = evaluate(core, points, params, out_dtype)

@@ -29,6 +29,7 @@ __all__ = [
     "in_front",
     "nonzero_sqrt",
     "ordinary_range",
+    "plane_quotients",
     "power_of_two_scale",
     "pull_in",
     "safe_divide",
@@ -75,20 +76,25 @@ def sum_of_squares(*terms: Tensor) -> Tensor:
 def in_front(x: Tensor, y: Tensor, z: Tensor) -> Tensor:
     """The pinhole's domain ``z > eps |P|`` with ``|P|^2 > tiny``: bounded ``1 / z``.
 
+    Compared as squares, ``z > 0`` and ``z^2 > eps^2 |P|^2``: no square root, which costs
+    a compiled projection more than the rest of the mask.
+
     A mask needs no autograd graph: it is computed on detached values, in place.
     """
     x, y, z = x.detach(), y.detach(), z.detach()
     squared = x * x
+    along = z * z
     if squared.shape == y.shape == z.shape:
         # detached, so one scratch buffer can take every product (a fresh buffer costs more
         # than the arithmetic: the allocator hands back untouched pages)
         scratch = torch.mul(y, y)
         squared += scratch
-        squared += torch.mul(z, z, out=scratch)
+        squared += along
     else:
-        squared = squared + y * y + z * z
+        squared = squared + y * y + along
     nonzero = squared > tiny(x.dtype)
-    return (z > squared.sqrt_().mul_(epsilon(x.dtype))) & nonzero
+    valid = along > squared.mul_(epsilon(x.dtype) ** 2)
+    return valid.logical_and_(z > 0).logical_and_(nonzero)
 
 
 def safe_divide(numerator: Tensor, denominator: Tensor, ok: Tensor) -> Tensor:
@@ -233,6 +239,59 @@ def scale_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tenso
     scale = power_of_two_scale(largest)
     apply = _function(_Scale, _ScaleForward).apply
     return apply(x, scale), apply(y, scale), apply(z, scale)
+
+
+class _Quotients(torch.autograd.Function):
+    """``(x / z, y / z)`` for ``z > 0`` and ``|x|, |y| < z / eps``: bounded values at any
+    scale, and gradients saturated at the dtype's largest finite value where the exact ones
+    (``1 / z``, ``x / z^2``) overflow next to the camera centre. True divisions, not a
+    reciprocal: ``1 / z`` overflows for subnormal ``z`` where ``x / z`` does not."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(x, y, z):
+        return x / z, y / z
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(inputs[2], *output)
+        ctx.save_for_forward(inputs[2], *output)
+
+    @staticmethod
+    def backward(ctx, grad_x, grad_y):
+        z, qx, qy = ctx.saved_tensors
+        big = torch.finfo(z.dtype).max
+        along = (grad_x * qx).add_(grad_y * qy).neg_()
+        return tuple(
+            (grad / z).clamp_(-big, big) for grad in (grad_x, grad_y, along.clamp_(-big, big))
+        )
+
+
+class _QuotientsForward(_Quotients):
+    """``_Quotients`` with forward-mode AD (see ``_ScaleForward``)."""
+
+    @staticmethod
+    def jvp(ctx, tangent_x, tangent_y, tangent_z):
+        z, qx, qy = ctx.saved_tensors
+        big = torch.finfo(z.dtype).max
+        return tuple(
+            ((t - q * tangent_z).clamp(-big, big) / z).clamp(-big, big)
+            for t, q in ((tangent_x, qx), (tangent_y, qy))
+        )
+
+
+def plane_quotients(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+    """``(x / z, y / z)``, the pinhole's normalised plane, for ``z > 0`` with ``|x|`` and
+    ``|y|`` below ``z / eps`` (callers put 1 in ``z`` elsewhere): exact at every scale of the
+    float range without rescaling the point, with finite (saturated) gradients.
+
+    Example:
+        >>> x, y = torch.tensor([3e30, 2e-37]), torch.tensor([0.0, -1e-36])
+        >>> plane_quotients(x, y, torch.tensor([1e30, 4e-37]))
+        (tensor([3.0000, 0.5000]), tensor([ 0.0000, -2.5000]))
+    """
+    return _function(_Quotients, _QuotientsForward).apply(x, y, z)
 
 
 class _Widen(torch.autograd.Function):

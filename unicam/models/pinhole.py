@@ -5,14 +5,15 @@ from __future__ import annotations
 import torch
 
 from ..base import CameraModel, FileForm
-from ..numerics import far_squared, in_front, safe_reciprocal
+from ..numerics import epsilon, far_squared, plane_quotients
 
 
 class Pinhole(CameraModel):
     """The pinhole (perspective) camera, parameters ``[fx, fy, cx, cy]``.
 
     Projection ``u = fx x / z + cx``, ``v = fy y / z + cy``, valid for points in front of the
-    camera (``z`` above a relative epsilon of ``|P|``, so the result stays bounded).
+    camera (``z`` above a relative epsilon of ``|x|`` and ``|y|``, so the result stays
+    bounded: ``|x / z| < 1 / eps``).
     Unprojection ``(mx, my, 1) / |(mx, my, 1)|`` is valid everywhere.
 
     Args:
@@ -36,6 +37,7 @@ class Pinhole(CameraModel):
     name = "pinhole"
     param_names = ("fx", "fy", "cx", "cy")
     far_rays_converge = True
+    whole_range = True
     files = (
         FileForm("basalt", ("pinhole",)),
         FileForm("kalibr", ("pinhole", "none"), ("fx", "fy", "cx", "cy")),
@@ -75,9 +77,13 @@ class Pinhole(CameraModel):
 
     @classmethod
     def _project(cls, extra, x, y, z):
-        valid = in_front(x, y, z)
-        inverse = safe_reciprocal(z, valid)
-        return x * inverse, y * inverse, valid
+        # z > eps max(|x|, |y|): compared without squares, so that no point overflows or
+        # underflows it and none needs rescaling first (whole_range); it implies z > 0
+        largest = torch.maximum(x.detach().abs(), y.detach().abs())
+        valid = z.detach() > largest * epsilon(z.dtype)
+        # outside the domain, a denominator above |x| and |y| keeps the pixel finite
+        mx, my = plane_quotients(x, y, torch.where(valid, z, largest.add_(1)))
+        return mx, my, valid
 
     @classmethod
     def _unproject(cls, extra, mx, my):
