@@ -2,6 +2,7 @@
 
     python benchmarks/inductor_code.py                 # Pinhole, UCM, EUCM, DS; N = 1e6
     python benchmarks/inductor_code.py --models ucm --n 1e7 --threads 1
+    python benchmarks/inductor_code.py --models pinhole --ops project --stores --n 1e5
 
 For each model and operation (project, unproject) it compiles, with ``dynamic=True`` as
 benchmarks/run.py does, the naive formula (benchmarks/naive.py), unicam's interleaved call and
@@ -10,7 +11,8 @@ prints per contender: the C++ kernels inductor generated, whether their loops us
 ``at::vec::Vectorized`` (SIMD) or stay scalar, the ``tmp`` values the kernels compute after
 common-subexpression elimination (a rough count of the operations a point costs), what the
 tiling heuristic counted before CSE (operations, non-contiguous loads) and the throughput, the
-contenders timed in turns in one process, best of the rounds.
+contenders timed in turns in one process, best of the rounds. ``--stores`` adds what a
+vectorised kernel pays for each output dtype (a bool mask against bytes and floats).
 """
 
 from __future__ import annotations
@@ -81,6 +83,40 @@ def contenders(name: str, op: str, n: int, scaled: bool = False):
     }
 
 
+def store_costs(n: int, rounds: int) -> None:
+    """What a vectorised kernel pays per point for its output dtype: ``z > 0`` on a contiguous
+    plane, stored as bool (what a mask is), as 0/1 bytes, and as float32; beside them the whole
+    planar Pinhole projection. On torch 2.13 the bool store goes through a generic 64-lane
+    ``Vectorized<bool>`` (AVX-512; 32 lanes on AVX2) and costs more than the projection."""
+    z = torch.rand(n) - 0.25
+    planes = tuple(torch.rand(3, n).add_(0.5).unbind(0))
+    planes = tuple(plane.contiguous() for plane in planes)
+    params = torch.tensor(run.CAMERAS["pinhole"][1], dtype=torch.float32)
+    model = run.CAMERAS["pinhole"][0]
+    functions = {
+        "z > 0 as bool": (lambda z: z > 0, (z,)),
+        "z > 0 as uint8 (where, to)": (lambda z: torch.where(z > 0, 1, 0).to(torch.uint8), (z,)),
+        "z > 0 as float32": (lambda z: (z > 0).float(), (z,)),
+        "Pinhole project_planes (u, v, bool mask)": (
+            lambda p, x, y, z: model.from_params(p, check=False).project_planes(x, y, z),
+            (params, *planes),
+        ),
+        "Pinhole project_planes, mask dropped": (
+            lambda p, x, y, z: model.from_params(p, check=False).project_planes(x, y, z)[:2],
+            (params, *planes),
+        ),
+    }
+    calls = {}
+    for label, (function, inputs) in functions.items():
+        compiled = torch.compile(function, dynamic=True)
+        compiled(*inputs)
+        calls[label] = lambda c=compiled, i=inputs: c(*i)
+    best = run.best_times(calls, rounds, 0.05, "cpu")
+    print(f"\n| compiled, N = {n} contiguous | ns per point |\n|---|---:|")
+    for label, seconds in best.items():
+        print(f"| {label} | {seconds / n * 1e9:.2f} |")
+
+
 def kernel_summary(code: str) -> dict:
     kernels = re.findall(r"cpp_fused\w*", code)
     return {
@@ -101,6 +137,9 @@ def main(argv=None) -> None:
         "--scaled", action="store_true", help="project: naive with unicam's scaling instead"
     )
     parser.add_argument("--dump", default=None, help="folder for the generated code")
+    parser.add_argument(
+        "--stores", action="store_true", help="also time a vectorised kernel's output dtypes"
+    )
     args = parser.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -138,6 +177,9 @@ def main(argv=None) -> None:
                     f"{best['naive compiled'] / best[label]:.2f} |",
                     flush=True,
                 )
+
+    if args.stores:
+        store_costs(n, args.rounds)
 
 
 if __name__ == "__main__":

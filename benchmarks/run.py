@@ -60,7 +60,10 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
-import naive  # noqa: E402  (benchmarks/ is not a package)
+import isa_cache  # noqa: E402  (benchmarks/ is not a package)
+import naive  # noqa: E402
+
+isa_cache.separate()  # before anything compiles: kernels of another ISA must not be reused
 
 from unicam import DS, EUCM, KB4, UCM, Pinhole, RadTan, io  # noqa: E402
 from unicam.rectify import remap_maps  # noqa: E402
@@ -241,6 +244,7 @@ def contenders(name: str, op: str, n: int, device: str, compiled: dict) -> dict[
     for label in COMPILED:
         if (name, op, device, label) in compiled:
             calls[label] = compiled[(name, op, device, label)]
+    planar = compiled.get((name, op, device, PLANAR))
     if name == "pinhole":
         calls["kornia"] = _kornia_call(op)
     functions = {}
@@ -250,6 +254,9 @@ def contenders(name: str, op: str, n: int, device: str, compiled: dict) -> dict[
             functions[label] = _with_backward(call, data, params, width)
         else:
             functions[label] = lambda call=call: call(data, params)
+    if planar is not None:  # the user holds planes: they are made before the clock starts
+        planes = _planes(name, op, n, device)
+        functions[PLANAR] = lambda: planar(planes, params)
     if device == "cpu" and not op.endswith("fwd+bwd"):
         functions.update(_opencv_calls(name, op, points, pixels))
     return functions
@@ -257,6 +264,27 @@ def contenders(name: str, op: str, n: int, device: str, compiled: dict) -> dict[
 
 # The compiled contenders: unicam's operation and the naive formula, each under torch.compile.
 COMPILED = ("unicam compiled", "naive compiled")
+# and unicam's planar entry point (project_planes / unproject_planes on contiguous planes),
+# forward only
+PLANAR = "unicam planar compiled"
+
+
+@functools.cache
+def _planes(name: str, op: str, n: int, device: str) -> tuple[torch.Tensor, ...]:
+    points, pixels = inputs(name, n, device)
+    return tuple((points if op.startswith("project") else pixels).T.contiguous())
+
+
+def planar_call(name: str, op: str) -> Callable:
+    """unicam's planar operation under ``torch.compile``: ``f(planes, params)``."""
+    torch._dynamo.config.recompile_limit = max(torch._dynamo.config.recompile_limit, 256)
+    model = CAMERAS[name][0]
+    method = "project_planes" if op.startswith("project") else "unproject_planes"
+
+    def function(planes, params):
+        return getattr(model.from_params(params, check=False), method)(*planes)
+
+    return torch.compile(function, dynamic=True)
 
 
 def compiled_call(name: str, op: str, label: str = "unicam compiled") -> Callable:
@@ -557,6 +585,14 @@ def run_throughput(args, devices, bandwidth, results) -> None:
                         compiled[key](data, params)
                     seconds = time.perf_counter() - start
                     results["compile_seconds"][f"{name} {op} {device} {label}"] = seconds
+                if not args.no_compile and not op.endswith("fwd+bwd"):
+                    key = (name, op, device, PLANAR)
+                    compiled[key] = planar_call(name, op)
+                    data, params = _probe_inputs(name, op, device)
+                    start = time.perf_counter()
+                    compiled[key](tuple(data.T.contiguous()), params)
+                    seconds = time.perf_counter() - start
+                    results["compile_seconds"][f"{name} {op} {device} {PLANAR}"] = seconds
             for op in args.ops:
                 for n in sizes:
                     times = best_times(
@@ -679,12 +715,19 @@ def targets(results) -> list[dict]:
                     ratio = theirs["ns_per_point"] / ours["ns_per_point"]
                     rows.append({"target": f"{name} {op}: unicam compiled vs naive compiled, speed",
                                  "ratio": ratio, "goal": ">= 1", "pass": ratio >= 1, "n": size})  # fmt: skip
+                planar = get_n(model=name, op=op, impl=PLANAR)
+                if planar and theirs:
+                    ratio = theirs["ns_per_point"] / planar["ns_per_point"]
+                    rows.append({"target": f"{name} {op}: unicam planar compiled vs naive compiled, speed",
+                                 "ratio": ratio, "goal": ">= 1", "pass": ratio >= 1, "n": size})  # fmt: skip
         if name in ("pinhole", "ucm", "eucm", "ds"):
-            fast = get(model=name, op="project", impl="unicam compiled")
-            if fast:
-                fraction = fast["fraction_of_bound"]
-                rows.append({"target": f"{name} project: compiled, fraction of the bandwidth bound",
-                             "ratio": fraction, "goal": ">= 0.5", "pass": fraction >= 0.5, "n": n})  # fmt: skip
+            for label in ("unicam compiled", PLANAR):
+                fast = get(model=name, op="project", impl=label)
+                if fast:
+                    fraction = fast["fraction_of_bound"]
+                    what = "compiled" if label == "unicam compiled" else "planar compiled"
+                    rows.append({"target": f"{name} project: {what}, fraction of the bandwidth bound",
+                                 "ratio": fraction, "goal": ">= 0.5", "pass": fraction >= 0.5, "n": n})  # fmt: skip
     cv = get(model="ucm", op="project", impl="cv2.omnidir.projectPoints")
     for label in ("unicam eager", "unicam compiled"):
         ours = get(model="ucm", op="project", impl=label)
