@@ -604,6 +604,9 @@ def run_throughput(args, devices, bandwidth, results) -> None:
                         row["points_per_s"] = n / seconds
                         limit = bandwidth[device]["large"] / BYTES[op]
                         row["fraction_of_bound"] = row["points_per_s"] / limit
+                        fresh = bandwidth[device].get("large_fresh")
+                        if fresh:
+                            row["fraction_of_fresh_bound"] = row["points_per_s"] * BYTES[op] / fresh
                         cached = bandwidth[device]["working_set"] / BYTES[op]
                         row["fraction_of_cached_bound"] = row["points_per_s"] / cached
                         results["throughput"].append(row)
@@ -728,6 +731,10 @@ def targets(results) -> list[dict]:
                     what = "compiled" if label == "unicam compiled" else "planar compiled"
                     rows.append({"target": f"{name} project: {what}, fraction of the bandwidth bound",
                                  "ratio": fraction, "goal": ">= 0.5", "pass": fraction >= 0.5, "n": n})  # fmt: skip
+                    fresh = fast.get("fraction_of_fresh_bound")
+                    if fresh is not None:
+                        rows.append({"target": f"{name} project: {what}, fraction of the bound into fresh pages",
+                                     "ratio": fresh, "goal": ">= 0.5", "pass": fresh >= 0.5, "n": n})  # fmt: skip
     cv = get(model="ucm", op="project", impl="cv2.omnidir.projectPoints")
     for label in ("unicam eager", "unicam compiled"):
         ours = get(model="ucm", op="project", impl=label)
@@ -768,7 +775,15 @@ def markdown(results) -> str:
             f"(at least 4x the last-level cache, {_mib(results.get('last_level_cache_bytes'))}: "
             f"the bound below), {values['working_set'] / 1e9:.1f} GB/s for a "
             f"{values['working_set_bytes'] / 2**20:.0f} MiB buffer (the 1e6-point working set, "
-            f"which may sit in the cache); {values['fresh_output'] / 1e9:.1f} GB/s "
+            f"which may sit in the cache); "
+            + (
+                f"{values['large_fresh'] / 1e9:.1f} GB/s for the large buffer copied into a new "
+                "tensor (`clone`: pages mapped and zeroed on first touch, as every result "
+                "beyond 32 MiB lands in: the bound into fresh pages); "
+                if values.get("large_fresh")
+                else ""
+            )
+            + f"{values['fresh_output'] / 1e9:.1f} GB/s "
             "for the working set copied into a new tensor (`clone`: the fresh pages an "
             "operation's result lands in cost extra)."
         )
@@ -954,6 +969,9 @@ def main(argv=None) -> None:
             "fresh_output": copy_bandwidth(working_set, rounds, device, fresh=True),
             "large": copy_bandwidth(large, rounds, device),
             "large_bytes": large,
+            # every operation's result lands in new pages, which past glibc's mmap threshold
+            # (32 MiB at most) the kernel maps and zeroes on first touch, call after call
+            "large_fresh": copy_bandwidth(large, rounds, device, fresh=True),
         }
         gc.collect()
     results["memory_method"] = {device: memory_method(device) for device in devices}
