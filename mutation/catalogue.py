@@ -274,9 +274,9 @@ MUTATIONS: list[Mutation] = [
     M(
         "kb4-poly-k4",
         "unicam/models/kb4.py",
-        "return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))",
-        "return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k3)))",
-        "KB4 polynomial with k3 in place of k4",
+        "value = k[-1]",
+        "value = k[-2]",
+        "KB4 polynomial with k3 in place of k4 (the last coefficient for the one before)",
         first=("tests/test_opencv_polynomial.py",),
     ),
     M(
@@ -290,8 +290,8 @@ MUTATIONS: list[Mutation] = [
     M(
         "kb4-slope",
         "unicam/models/kb4.py",
-        "return 1 + theta2 * (3 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
-        "return 1 + theta2 * (2 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
+        "value = (2 * i + 3) * k[i] + theta2 * value",
+        "value = (2 * i + 3 - (i == 0)) * k[i] + theta2 * value",
         "KB4's d'(theta) with 2 k1 for 3 k1 (Newton's steps and the implicit gradient)",
         first=("tests/test_gradients.py::test_gradcheck_unproject",),
     ),

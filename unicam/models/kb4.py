@@ -23,38 +23,50 @@ _TABLE = 16  # angles per camera in the table that brackets each unprojection's 
 # the model's pieces
 
 
+# The polynomial d(theta) = theta (1 + k1 theta^2 + k2 theta^4 + ...) takes any number of
+# coefficients: KB4 has four, COLMAP's RAD_TAN_THIN_PRISM_FISHEYE six (its radial part).
+
+
 def _poly(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
-    """``1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8``, so that ``d = theta * poly``."""
-    k1, k2, k3, k4 = k
-    return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))
+    """``1 + k1 theta^2 + k2 theta^4 + k3 theta^6 + k4 theta^8 (+ ...)``, so that
+    ``d = theta * poly``."""
+    value = k[-1]
+    for c in reversed(k[:-1]):
+        value = c + theta2 * value
+    return 1 + theta2 * value
 
 
 def _slope(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
-    """``d'(theta) = 1 + 3 k1 theta^2 + 5 k2 theta^4 + 7 k3 theta^6 + 9 k4 theta^8``."""
-    k1, k2, k3, k4 = k
-    return 1 + theta2 * (3 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))
+    """``d'(theta) = 1 + 3 k1 theta^2 + 5 k2 theta^4 + 7 k3 theta^6 + 9 k4 theta^8 (+ ...)``."""
+    value = (2 * len(k) + 1) * k[-1]
+    for i in reversed(range(len(k) - 1)):
+        value = (2 * i + 3) * k[i] + theta2 * value
+    return 1 + theta2 * value
 
 
 def _size(k: Sequence[Tensor], theta2: Tensor) -> Tensor:
-    """``1 + |k1| theta^2 + ... + |k4| theta^8``: the size of d's terms, for tolerances."""
+    """``1 + |k1| theta^2 + ... + |k4| theta^8 (+ ...)``: the size of d's terms, for
+    tolerances."""
     return _poly([c.abs() for c in k], theta2)
 
 
 def _limits(k: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    """``(theta_max, d(theta_max), fold)`` per camera from ``k = (..., [k1, k2, k3, k4])``."""
-    k1, k2, k3, k4 = k.unbind(-1)
-    lo = torch.zeros_like(k1)
+    """``(theta_max, d(theta_max), fold)`` per camera from ``k = (..., [k1, k2, k3, k4, ...])``."""
+    k = k.unbind(-1)
+    lo = torch.zeros_like(k[0])
     # d' as a polynomial in s = theta^2, on s in [0, pi^2]
-    s_max, fold = first_root([1 + lo, 3 * k1, 5 * k2, 7 * k3, 9 * k4], lo, lo + math.pi**2)
+    slope = [1 + lo, *((2 * i + 3) * c for i, c in enumerate(k))]
+    s_max, fold = first_root(slope, lo, lo + math.pi**2)
     theta_max = torch.where(fold, torch.sqrt(s_max), lo + math.pi)
-    return theta_max, theta_max * _poly((k1, k2, k3, k4), theta_max * theta_max), fold
+    return theta_max, theta_max * _poly(k, theta_max * theta_max), fold
 
 
 _limits_op = per_camera_op("kb4_limits", _limits, (None, None, torch.bool))
 
 
 def limits(k: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor]:
-    """``(theta_max, d_max, fold)`` for the coefficient tensors ``k1..k4`` (detached).
+    """``(theta_max, d_max, fold)`` for the coefficient tensors ``k1..k4`` (or more: the
+    coefficients of theta^3, theta^5, ...; detached).
 
     ``theta_max`` is the first positive root of ``d'`` in ``(0, pi]`` where there is one
     (``fold``), else ``pi``; ``d_max = d(theta_max)``.
@@ -131,6 +143,47 @@ def _solve_op(
 @_solve_op.register_fake
 def _(k, r, theta_max, d_max, fold, iterations):
     return r.new_empty(torch.broadcast_shapes(r.shape, theta_max.shape))
+
+
+def invert(k: Sequence[Tensor], r: Tensor, iterations: int) -> tuple[Tensor, Tensor]:
+    """``theta`` in ``[0, theta_max]`` with ``d(theta) = r`` for the coefficients ``k``
+    (``k1, k2, ...`` of any number) and the radii ``r >= 0``, and where it holds: ``r`` below
+    ``d(theta_max)`` and the safeguarded Newton iterations converged. Differentiable in ``k``
+    and ``r`` (the implicit function theorem's gradient, through one attached Newton step).
+
+    Example:
+        >>> k = [torch.tensor(v) for v in (-0.1, 0.0, 0.0, 0.0)]
+        >>> theta, valid = invert(k, torch.tensor(0.9), 7)
+        >>> round((theta * (1 - 0.1 * theta**2)).item(), 12), valid.item()
+        (0.9, True)
+    """
+    theta_max, d_max, fold = limits(k)
+    eps = epsilon(r.dtype)
+    kd = [c.detach() for c in k]
+    theta = _solve_op(
+        torch.stack(torch.broadcast_tensors(*kd), -1),
+        r.detach(),
+        theta_max,
+        d_max,
+        fold,
+        iterations,
+    )
+    # One Newton step with r and the coefficients attached: the value stays (it is the
+    # root), the gradient is the implicit function theorem's, d theta = -d residual / d'.
+    inside = r < d_max
+    residual = theta * _poly(k, theta * theta) - torch.where(inside, r, d_max)
+    slope = _slope(kd, theta * theta)
+    error = residual.detach().abs()
+    converged = (
+        inside
+        & (slope > math.sqrt(tiny(r.dtype)))
+        & (error <= 32 * eps * (r.detach() + theta * _size(kd, theta * theta)))
+        # and the root pins theta down to half the digits (not so near the fold that a
+        # rounding error in d moves it far)
+        & (error <= math.sqrt(eps) * slope * (1 + theta))
+    )
+    theta = newton_step(theta, residual, slope, converged)
+    return theta, converged & (theta < theta_max)
 
 
 def _theta_over_sin(theta: Tensor, sin: Tensor) -> Tensor:
@@ -272,35 +325,9 @@ class KB4(CameraModel):
 
     @classmethod
     def _unproject(cls, extra, mx, my):
-        theta_max, d_max, fold = limits(extra)
-        eps = epsilon(mx.dtype)
         r, nonzero = nonzero_sqrt(mx * mx + my * my, tiny(mx.dtype))
         r = torch.where(nonzero, r, torch.zeros_like(r))
-        k = [c.detach() for c in extra]
-        theta = _solve_op(
-            torch.stack(torch.broadcast_tensors(*k), -1),
-            r.detach(),
-            theta_max,
-            d_max,
-            fold,
-            cls._iterations,
-        )
-        # One Newton step with r and the coefficients attached: the value stays (it is the
-        # root), the gradient is the implicit function theorem's, d theta = -d residual / d'.
-        inside = r < d_max
-        residual = theta * _poly(extra, theta * theta) - torch.where(inside, r, d_max)
-        slope = _slope(k, theta * theta)
-        error = residual.detach().abs()
-        converged = (
-            inside
-            & (slope > math.sqrt(tiny(mx.dtype)))
-            & (error <= 32 * eps * (r.detach() + theta * _size(k, theta * theta)))
-            # and the root pins theta down to half the digits (not so near the fold that a
-            # rounding error in d moves it far)
-            & (error <= math.sqrt(eps) * slope * (1 + theta))
-        )
-        theta = newton_step(theta, residual, slope, converged)
-        valid = converged & (theta < theta_max)
+        theta, valid = invert(extra, r, cls._iterations)
         # sin(theta) / r = sinc(theta) / poly(theta) on the solution: smooth through the centre
         poly = _poly(extra, theta * theta)
         factor = _sin_over_theta(theta) / torch.where(poly > 0, poly, torch.ones_like(poly))
