@@ -36,6 +36,7 @@ nav:
       - OpenCV (full model): models/opencv.md
       - FOV (Devernay-Faugeras): models/fov.md
       - COLMAP thin prism fisheye: models/thin_prism_fisheye.md
+      - Project Aria fisheye (rad-tan thin prism): models/rad_tan_thin_prism_fisheye.md
       - Panoramic projections: models/panoramic.md
   - Tutorials:
       - Rectifying a fisheye image for OpenCV: tutorials/rectification.md

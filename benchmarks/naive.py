@@ -289,6 +289,51 @@ def thin_prism_fisheye_unproject(params, pixels):
     return rays, theta < torch.pi
 
 
+def rad_tan_thin_prism_fisheye_project(params, points):
+    fx, fy, cx, cy, k0, k1, k2, k3, k4, k5, p0, p1, s0, s1, s2, s3 = params
+    x, y, z = points[..., 0], points[..., 1], points[..., 2]
+    rho = torch.sqrt(x**2 + y**2)
+    theta = torch.atan2(rho, z)
+    t2 = theta**2
+    d = theta * (1 + k0 * t2 + k1 * t2**2 + k2 * t2**3 + k3 * t2**4 + k4 * t2**5 + k5 * t2**6)
+    x, y = x * d / rho, y * d / rho
+    r2 = x**2 + y**2
+    mx = x + 2 * p1 * x * y + p0 * (r2 + 2 * x**2) + s0 * r2 + s1 * r2**2
+    my = y + 2 * p0 * x * y + p1 * (r2 + 2 * y**2) + s2 * r2 + s3 * r2**2
+    return torch.stack([fx * mx + cx, fy * my + cy], dim=-1), theta < torch.pi
+
+
+def rad_tan_thin_prism_fisheye_unproject(params, pixels):
+    fx, fy, cx, cy, k0, k1, k2, k3, k4, k5, p0, p1, s0, s1, s2, s3 = params
+    x0 = (pixels[..., 0] - cx) / fx
+    y0 = (pixels[..., 1] - cy) / fy
+    x, y = x0, y0
+    for _ in range(RADTAN_ITERATIONS):  # Newton on the tangential and prism terms
+        r2 = x**2 + y**2
+        ex = x + 2 * p1 * x * y + p0 * (r2 + 2 * x**2) + s0 * r2 + s1 * r2**2 - x0
+        ey = y + 2 * p0 * x * y + p1 * (r2 + 2 * y**2) + s2 * r2 + s3 * r2**2 - y0
+        gx, gy = 2 * (s0 + 2 * s1 * r2), 2 * (s2 + 2 * s3 * r2)
+        j11 = 1 + 2 * p1 * y + 6 * p0 * x + x * gx
+        j12 = 2 * p1 * x + 2 * p0 * y + y * gx
+        j21 = 2 * p1 * x + 2 * p0 * y + x * gy
+        j22 = 1 + 6 * p1 * y + 2 * p0 * x + y * gy
+        det = j11 * j22 - j12 * j21
+        x, y = x - (j22 * ex - j12 * ey) / det, y - (j11 * ey - j21 * ex) / det
+    r = torch.sqrt(x**2 + y**2)
+    theta = r
+    for _ in range(KB4_ITERATIONS):  # then Newton on d(theta) = r
+        t2 = theta**2
+        d = theta * (1 + k0 * t2 + k1 * t2**2 + k2 * t2**3 + k3 * t2**4 + k4 * t2**5 + k5 * t2**6)
+        slope = (
+            1 + 3 * k0 * t2 + 5 * k1 * t2**2 + 7 * k2 * t2**3
+            + 9 * k3 * t2**4 + 11 * k4 * t2**5 + 13 * k5 * t2**6
+        )  # fmt: skip
+        theta = theta - (d - r) / slope
+    scale = torch.sin(theta) / r
+    rays = torch.stack([x * scale, y * scale, torch.cos(theta)], dim=-1)
+    return rays, (theta >= 0) & (theta < torch.pi)
+
+
 # model name -> (project, unproject)
 NAIVE = {
     "pinhole": (pinhole_project, pinhole_unproject),
@@ -301,4 +346,8 @@ NAIVE = {
     "opencv": (opencv_project, opencv_unproject),
     "fov": (fov_project, fov_unproject),
     "thin_prism_fisheye": (thin_prism_fisheye_project, thin_prism_fisheye_unproject),
+    "rad_tan_thin_prism_fisheye": (
+        rad_tan_thin_prism_fisheye_project,
+        rad_tan_thin_prism_fisheye_unproject,
+    ),
 }

@@ -68,6 +68,11 @@ TESTS: dict[str, tuple[str, ...]] = {
         *_MODEL_TESTS,
         "tests/test_real_world_oracles.py",
     ),
+    "unicam/models/rad_tan_thin_prism_fisheye.py": (
+        "unicam/models/rad_tan_thin_prism_fisheye.py",
+        *_MODEL_TESTS,
+        "tests/test_real_world_oracles.py",
+    ),
     "unicam/distortion.py": (
         "unicam/distortion.py",
         *_MODEL_TESTS,
@@ -374,6 +379,22 @@ MUTATIONS: list[Mutation] = [
         "k1, k2, k3, k4, p1, p2, sx1, sy1 = extra",
         "COLMAP's THIN_PRISM_FISHEYE order (k1 k2 p1 p2 k3 k4) read as KB4's",
         first=("tests/test_real_world_oracles.py",),
+    ),
+    M(
+        "rad-tan-thin-prism-fisheye-p0-as-p1",
+        "unicam/models/rad_tan_thin_prism_fisheye.py",
+        "tangential=(p1, p0)",
+        "tangential=(p0, p1)",
+        "Aria's p0 taken for OpenCV's p1 (it multiplies s + 2 x^2 in x: OpenCV's p2)",
+        first=("tests/test_real_world_oracles.py",),
+    ),
+    M(
+        "rad-tan-thin-prism-fisheye-mask-no-disc",
+        "unicam/models/rad_tan_thin_prism_fisheye.py",
+        "valid = nonzero & (theta.detach() < theta_max) & ((theta * poly).detach() < top)",
+        "valid = nonzero & (theta.detach() < theta_max)",
+        "projection valid past the disc on which the tangential and prism map is one-to-one",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
         "cylindrical-unproject-range",

@@ -27,6 +27,8 @@ from models_spec import (
     opencv_r_max,
     radtan_r2_along,
     radtan_r_max,
+    rttp_half_angle,
+    rttp_r2_along,
     tpf_r2_along,
     tpf_r_max,
 )
@@ -96,6 +98,9 @@ def project_margin(name: str, params, points: Tensor, dtype: torch.dtype = F64) 
     elif name == "thin_prism_fisheye":
         theta = torch.atan2(_norm(x, y), z)
         margin = (tpf_r_max(*extra) - theta) / math.pi
+    elif name == "rad_tan_thin_prism_fisheye":
+        theta = torch.atan2(_norm(x, y), z)
+        margin = (rttp_half_angle(*extra) - theta) / math.pi
     elif name == "kb4":
         theta = torch.atan2(_norm(x, y), z)
         margin = (kb4_half_angle(*extra) - theta) / math.pi
@@ -162,12 +167,13 @@ def unproject_margin(name: str, params, pixels: Tensor, dtype: torch.dtype = F64
     if name == "kb4":
         r2_max = kb4_r2_max(*extra)
         return (r2_max * one - r2) / (r2_max * one + size2)
-    if name in ("radtan", "mei", "opencv", "thin_prism_fisheye"):
+    if name in ("radtan", "mei", "opencv", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye"):
         along = {
             "radtan": radtan_r2_along,
             "mei": mei_r2_along,
             "opencv": opencv_r2_along,
             "thin_prism_fisheye": tpf_r2_along,
+            "rad_tan_thin_prism_fisheye": rttp_r2_along,
         }[name]
         boundary = torch.from_numpy(
             np.asarray(along(*extra, torch.atan2(my, mx).numpy()), dtype=float)

@@ -18,7 +18,19 @@ import numpy as np
 import torch
 from hypothesis import strategies as st
 
-from unicam import DS, EUCM, FOV, KB4, UCM, Mei, OpenCV, Pinhole, RadTan, ThinPrismFisheye
+from unicam import (
+    DS,
+    EUCM,
+    FOV,
+    KB4,
+    UCM,
+    Mei,
+    OpenCV,
+    Pinhole,
+    RadTan,
+    RadTanThinPrismFisheye,
+    ThinPrismFisheye,
+)
 
 F64 = torch.float64
 
@@ -365,6 +377,124 @@ def tpf_r2_along(*args) -> np.ndarray:
     return image_r2_along(lambda x, y: tpf_distort(*k, x, y), tpf_r_max(*k), phi)
 
 
+# COLMAP's RAD_TAN_THIN_PRISM_FISHEYE (Project Aria's FisheyeRadTanThinPrism), from COLMAP's
+# models.h: d(theta) = theta (1 + k0 theta^2 + ... + k5 theta^12), then the tangential (p0 on
+# s + 2 x^2 in x, p1 on s + 2 y^2 in y) and prism terms of the radially distorted point.
+
+
+def rttp_d(theta, *k):
+    return theta * (1 + sum(c * theta ** (2 * i + 2) for i, c in enumerate(k)))
+
+
+def rttp_fold(*k) -> float:
+    """The first root of d'(theta) in (0, pi], or pi."""
+    s = smallest_positive_root([1.0, *((2 * i + 3) * c for i, c in enumerate(k))], math.pi**2)
+    return math.pi if s is None else math.sqrt(s)
+
+
+def rttp_distort(p0, p1, s0, s1, s2, s3, x, y):
+    s = x * x + y * y
+    return (
+        x + 2 * p1 * x * y + p0 * (s + 2 * x * x) + s0 * s + s1 * s * s,
+        y + 2 * p0 * x * y + p1 * (s + 2 * y * y) + s2 * s + s3 * s * s,
+    )
+
+
+def rttp_tp_r_max(p0, p1, s0, s1, s2, s3) -> float:
+    """Where the tangential and prism map stops being one-to-one by the bound on its
+    Jacobian's symmetric part (the radial factor is 1 here)."""
+
+    def g(r):
+        return (
+            1
+            - r * (6 * math.hypot(p0, p1) + 2 * math.hypot(s0, s2))
+            - 4 * math.hypot(s1, s3) * r**3
+        )
+
+    return _first_failure(g)
+
+
+def rttp_top(*extra) -> tuple[float, float]:
+    """(theta_max, the radius of the radially distorted disc the model covers)."""
+    k, tp = extra[:6], extra[6:]
+    theta_max = rttp_fold(*k)
+    return theta_max, min(rttp_d(theta_max, *k), rttp_tp_r_max(*tp))
+
+
+def rttp_half_angle(*extra) -> float:
+    theta_max, top = rttp_top(*extra)
+    k = extra[:6]
+    if rttp_d(theta_max, *k) <= top:
+        return theta_max
+    lo, hi = 0.0, theta_max  # d grows on [0, theta_max]: bisect d = top
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if rttp_d(mid, *k) < top else (lo, mid)
+    return hi
+
+
+def rttp_r2_max(*extra) -> float:
+    return image_r2_max(lambda x, y: rttp_distort(*extra[6:], x, y), rttp_top(*extra)[1])
+
+
+def rttp_r2_along(*args) -> np.ndarray:
+    *extra, phi = args
+    return image_r2_along(lambda x, y: rttp_distort(*extra[6:], x, y), rttp_top(*extra)[1], phi)
+
+
+# Project Aria's left SLAM camera (projectaria_tools data/gen1/mps_sample/trajectory/
+# online_calibration.jsonl, its first record; Aria's one focal length as fx and fy), 640 x 480:
+# f, cx, cy, k0..k5, p0, p1, s0..s3 there. Aria puts the top-left pixel's centre at (0, 0), as
+# unicam does (its image spans [-0.5, W - 0.5]).
+ARIA_SLAM_LEFT = (
+    241.74642944335938,
+    241.74642944335938,
+    320.6287536621094,
+    242.64068603515625,
+    -0.02694184333086,
+    0.103186674416065,
+    -0.072545729577541,
+    0.01231786981225,
+    0.001513113966211,
+    -0.000479895825264,
+    0.001933769090101,
+    0.001900697243399,
+    -0.003100696252658,
+    -0.000324406602885,
+    -0.002613446209579,
+    1.6337084161e-05,
+)
+# and its RGB camera, 2880 x 2880 (the same record), whose d(theta) grows up to 180 degrees: its
+# domain holds all of its image (the SLAM camera's d(theta) folds at 101 degrees, inside the
+# corners of its 640 x 480 image, which are outside the lens' image circle)
+ARIA_RGB = (
+    1220.01943882295,
+    1220.01943882295,
+    1461.091249679011,
+    1447.087207987354,
+    0.411035882200732,
+    -0.456468282322496,
+    0.038303075146701,
+    1.298336637403988,
+    -1.770471163632234,
+    0.654993502244781,
+    -7.9203062637e-05,
+    4.4207001233e-05,
+    -0.000587384169463,
+    0.00056439365081,
+    0.000515794638327,
+    0.000235027249453,
+)
+# the RGB camera as Aria records it in most sequences, 1408 x 1408: the calibration resized by
+# s = 1408 / 2880 (f' = s f, c' = s (c + 0.5) - 0.5, as projectaria_tools rescales it)
+_S = 1408 / 2880
+ARIA_RGB_1408 = (
+    *(_S * f for f in ARIA_RGB[:2]),
+    *(_S * (c + 0.5) - 0.5 for c in ARIA_RGB[2:4]),
+    *ARIA_RGB[4:],
+)
+
+
 def fov_r_max(w: float, eps: float = 2.0**-52) -> float:
     """FOV's unprojection radius: r_d = atan(2 tan(w / 2) r_u) / w at r_u = 1 / eps (where a
     ray stops being in front by a relative epsilon), below pi / (2 w)."""
@@ -611,6 +741,27 @@ SPECS.append(
         # the T265's KB4 (Basalt) with COLMAP's oracle tangential and prism terms, 848 x 800
         (*T265_KB4[:6], 1e-4, -2e-4, *T265_KB4[6:], 3e-4, -1e-4),
         tpf_r2_along,
+    )
+)
+SPECS.append(
+    Spec(
+        RadTanThinPrismFisheye,
+        # KB4's ranges for k0..k3, the small k4, k5 of Aria's SLAM cameras, and tangential and
+        # prism terms up to about twice theirs (|p|, |s| <~ 3e-3)
+        lambda: st.tuples(
+            edgy(-0.1, 0.1, [0.0, -0.1, 0.1]),
+            edgy(-0.05, 0.12, [0.0, -0.05, 0.12]),
+            edgy(-0.08, 0.05, [0.0, -0.08, 0.05]),
+            edgy(-0.01, 0.015, [0.0, -0.01, 0.015]),
+            edgy(-0.002, 0.002, [0.0, -0.002, 0.002]),
+            edgy(-0.0005, 0.0005, [0.0, -0.0005, 0.0005]),
+            *(edgy(-0.004, 0.004, [0.0, -0.004, 0.004]) for _ in range(6)),
+        ),
+        rttp_half_angle,
+        rttp_r2_max,
+        # the generic tests' reference window of 752 x 480 pixels lies in its image
+        ARIA_RGB_1408,
+        rttp_r2_along,
     )
 )
 SPEC_IDS = [spec.name for spec in SPECS]

@@ -132,8 +132,10 @@ def test_dtypes(spec, camera_dtype, input_dtype, out_dtype):
     assert pixels.dtype == out_dtype and rays.dtype == out_dtype
     assert valid.dtype == torch.bool and ray_valid.dtype == torch.bool
     assert torch.isfinite(pixels).all() and torch.isfinite(rays).all()
-    # half precision is computed in float32: the result is float64's, rounded once
-    exact, _ = batch_of(spec).project(points.to(F64))
+    # half precision is computed in float32: the result is float64's of the same (rounded)
+    # camera, rounded once (Aria's RGB camera's strong radial terms, rounded to float16, move
+    # its pixels by 3 px themselves)
+    exact, _ = batch_of(spec).to(camera_dtype).to(F64).project(points.to(F64))
     tolerance = {torch.float16: 1.0, torch.bfloat16: 4.0}.get(out_dtype, 0.05)
     torch.testing.assert_close(pixels.to(F64), exact, atol=tolerance, rtol=1e-2)
 

@@ -20,7 +20,8 @@ _SPEC = importlib.util.spec_from_file_location("benchmark_naive", _PATH)
 naive = importlib.util.module_from_spec(_SPEC)
 _SPEC.loader.exec_module(naive)
 
-SIZE = {"kb4": (848, 800), "thin_prism_fisheye": (848, 800)}  # the T265; the others are EuRoC cam0
+# the T265; the others are EuRoC cam0 (for Aria's RGB camera a window of its 2880 x 2880)
+SIZE = {"kb4": (848, 800), "thin_prism_fisheye": (848, 800)}
 
 
 def image_pixels(spec, count=4000, seed=0):
@@ -58,7 +59,10 @@ def test_naive_unprojection_gives_unicams_rays(spec):
     assert valid.all() and naive_valid.all()
     # the iterative ones stop at float32 precision (benchmarks/naive.py says why)
     tolerance = (
-        1e-7 if spec.name in ("kb4", "radtan", "mei", "opencv", "thin_prism_fisheye") else 1e-12
+        1e-7
+        if spec.name
+        in ("kb4", "radtan", "mei", "opencv", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye")
+        else 1e-12
     )
     torch.testing.assert_close(theirs, ours, rtol=0, atol=tolerance)
 

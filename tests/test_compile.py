@@ -47,7 +47,8 @@ def backend(model) -> str:
     aot_eager, which fails on a graph break just the same under fullgraph=True."""
     return (
         "aot_eager"
-        if model.name in ("kb4", "radtan", "mei", "opencv", "thin_prism_fisheye")
+        if model.name
+        in ("kb4", "radtan", "mei", "opencv", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye")
         else "inductor"
     )
 

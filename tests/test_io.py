@@ -80,7 +80,8 @@ EXAMPLES = {
         (458.654, 457.296, 367.215, 248.375, -0.28340811, 0.07395907, 0.00019359, 1.76187114e-05),
         (752, 480),
     ),
-    # VINS-Fusion's T265 Kalibr omni-radtan cam0 (tests/data/kalibr/t265_mei_camchain.yaml)
+    # VINS-Fusion's T265 Kalibr omni-radtan cam0 (tests/data/kalibr/whyscience-VINS-Fusion__
+    # config__realsense_t265_MEI__cameras_calibration-camchain.yaml)
     "mei": (
         (
             840.3541786270555,
@@ -137,17 +138,43 @@ EXAMPLES = {
         ),
         (512, 512),
     ),
+    # Project Aria's left SLAM camera (projectaria_tools' mps_sample online_calibration.jsonl)
+    "rad_tan_thin_prism_fisheye": (
+        (
+            241.74642944335938,
+            241.74642944335938,
+            320.6287536621094,
+            242.64068603515625,
+            -0.02694184333086,
+            0.103186674416065,
+            -0.072545729577541,
+            0.01231786981225,
+            0.001513113966211,
+            -0.000479895825264,
+            0.001933769090101,
+            0.001900697243399,
+            -0.003100696252658,
+            -0.000324406602885,
+            -0.002613446209579,
+            1.6337084161e-05,
+        ),
+        (640, 480),
+    ),
     # the panoramic destinations (unicam's own format only)
     "equirectangular": ((81.48733086305042, 81.48733086305042, 255.5, 127.5), (512, 256)),
     "cylindrical": ((100.0, 100.0, 320.0, 240.0), (640, 480)),
 }
 
+COLMAP_MODELS = [
+    *("pinhole", "radtan", "kb4", "eucm", "opencv", "fov"),
+    *("thin_prism_fisheye", "rad_tan_thin_prism_fisheye"),
+]
 FORMAT_MODELS = {
     "unicam": sorted(set(EXAMPLES) | set(unicam.MODELS)),
     "basalt": ["pinhole", "ucm", "eucm", "ds", "kb4", "fov"],
     "kalibr": ["pinhole", "radtan", "kb4", "ucm", "ds", "eucm", "mei", "fov"],
-    "colmap": ["pinhole", "radtan", "kb4", "eucm", "opencv", "fov", "thin_prism_fisheye"],
-    "colmap-bin": ["pinhole", "radtan", "kb4", "eucm", "opencv", "fov", "thin_prism_fisheye"],
+    "colmap": COLMAP_MODELS,
+    "colmap-bin": COLMAP_MODELS,
     "camodocal": ["pinhole", "radtan", "kb4", "mei"],
     "orbslam3": ["pinhole", "radtan", "kb4", "opencv"],
     "ros": ["pinhole", "radtan", "kb4", "opencv"],
@@ -537,7 +564,12 @@ def test_kalibr_omni_radtan_real_file(tmp_path):
     project as cv2.omnidir does with D = [k1, k2, p1, p2], and that come back from a save."""
     cv2 = pytest.importorskip("cv2")
     mei = model("mei")
-    source = Path(__file__).parent / "data" / "kalibr" / "t265_mei_camchain.yaml"
+    source = (
+        Path(__file__).parent
+        / "data"
+        / "kalibr"
+        / "whyscience-VINS-Fusion__config__realsense_t265_MEI__cameras_calibration-camchain.yaml"
+    )
     cams = io.load(source)
     entries = yaml.safe_load(source.read_text())
     assert len(cams) == 2

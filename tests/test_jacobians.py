@@ -18,6 +18,11 @@ from hypothesis import strategies as st
 from models_spec import F64, SPEC_IDS, SPECS, directions, linear_params
 
 STEP = 1e-6
+# The unprojection's central differences in the parameters take this step instead: the
+# theta^11 and theta^13 coefficients of RAD_TAN_THIN_PRISM_FISHEYE move a ray 120 degrees off
+# the axis by 3e3 and 1e4 per unit, and a step of 1e-6 leaves the linear range (the difference's
+# error falls as step^2: 4e-4 and 1e-2 relative at 1e-6, 4e-8 and 1e-6 at 1e-8).
+UNPROJECT_PARAM_STEP = {"rad_tan_thin_prism_fisheye": 1e-8}
 
 
 def central_difference(function, x: torch.Tensor, step: float) -> torch.Tensor:
@@ -105,7 +110,7 @@ def test_unproject_jacobian_matches_finite_differences(spec, linear, data, seed)
     assert_close_relative(J_pixels * 1e3, numeric_pixels * 1e3, 1e-5)
     params = camera.params
     for j in range(len(params)):
-        step = 1e-6 * max(1.0, abs(float(params[j])))
+        step = UNPROJECT_PARAM_STEP.get(spec.name, STEP) * max(1.0, abs(float(params[j])))
         offset = torch.zeros_like(params)
         offset[j] = step
         plus = type(camera).from_params(params + offset, check=False).unproject(pixels)[0]

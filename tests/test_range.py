@@ -112,6 +112,7 @@ def test_every_finite_pixel_unprojects_to_finite_rays_and_gradients(
         "mei",
         "opencv",
         "thin_prism_fisheye",
+        "rad_tan_thin_prism_fisheye",
     ):  # the iterative ones: their own tests
         compute = torch.promote_types(camera_dtype, dtype)
         compute = torch.float64 if compute == torch.float64 else torch.float32

@@ -7,6 +7,9 @@
   tests/data/colmap/).
 - FOV: COLMAP's FOV camera, and the closed form where COLMAP's small-w branch is not exact.
 - COLMAP's THIN_PRISM_FISHEYE camera.
+- COLMAP's RAD_TAN_THIN_PRISM_FISHEYE (Project Aria's FisheyeRadTanThinPrism): COLMAP's own
+  camera (pycolmap), and two transcriptions of the formula, COLMAP's models.h and
+  projectaria_tools' FisheyeRadTanThinPrism.h, on random cameras and on Aria's calibrations.
 
 Each comparison runs over hypothesis-drawn parameters (the Spec's strategies) and points all
 around the camera; the oracle is compared where unicam's mask says the model is defined
@@ -25,8 +28,17 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from models_spec import F64, SPECS, linear_params, mei_half_angle, opencv_half_angle
-from unicam import FOV, Mei, OpenCV, Pinhole, RadTan, ThinPrismFisheye
+from models_spec import (
+    ARIA_RGB,
+    ARIA_SLAM_LEFT,
+    F64,
+    SPECS,
+    linear_params,
+    mei_half_angle,
+    opencv_half_angle,
+    rttp_half_angle,
+)
+from unicam import FOV, Mei, OpenCV, Pinhole, RadTan, RadTanThinPrismFisheye, ThinPrismFisheye
 
 cv2 = pytest.importorskip("cv2")
 
@@ -382,3 +394,162 @@ def test_thin_prism_fisheye_without_prism_is_kb4():
     b, vb = kb4.unproject(pixels)
     assert (va != vb).double().mean() < 1e-3
     torch.testing.assert_close(a[va & vb], b[va & vb], rtol=0, atol=1e-11)
+
+
+# ------------------------------------------------------------------------------------------------
+# RAD_TAN_THIN_PRISM_FISHEYE against COLMAP and Project Aria
+
+RTTP_SPEC = next(spec for spec in SPECS if spec.model is RadTanThinPrismFisheye)
+
+
+def colmap_rad_tan_thin_prism_fisheye(params, points):
+    """COLMAP's ``RadTanThinPrismFisheyeModel::ImgFromCam`` (src/colmap/sensor/models.h, 2024)
+    transcribed in numpy: ``FisheyeFromNormal`` (theta = atan of the pinhole radius), then
+    ``Distortion`` and ``ImgFromFisheye``; pixels in COLMAP's convention (the top-left pixel's
+    centre at (0.5, 0.5)), and whether COLMAP projects the point (w > eps)."""
+    fx, fy, cx, cy, *extra = (float(v) for v in params)
+    radial, (p0, p1, s0, s1, s2, s3) = extra[:6], extra[6:]
+    u, v, w = np.asarray(points, dtype=np.float64).T
+    ok = w > np.finfo(np.float64).eps
+    w = np.where(ok, w, 1.0)
+    a, b = u / w, v / w
+    r = np.sqrt(a * a + b * b)
+    big = r > np.finfo(np.float64).eps
+    scale = np.where(big, np.arctan(r) / np.where(big, r, 1.0), 1.0)
+    uu, vv = a * scale, b * scale
+    theta2 = uu * uu + vv * vv
+    th_radial, theta_power = np.ones_like(theta2), np.ones_like(theta2)
+    for k in radial:
+        theta_power = theta_power * theta2
+        th_radial = th_radial + k * theta_power
+    x, y = th_radial * uu, th_radial * vv
+    x2, y2, xy = x * x, y * y, x * y
+    r2 = x2 + y2
+    r4 = r2 * r2
+    dx_tang = 2 * p1 * xy + p0 * (r2 + 2 * x2)
+    dy_tang = 2 * p0 * xy + p1 * (r2 + 2 * y2)
+    x_distorted = x + dx_tang + s0 * r2 + s1 * r4
+    y_distorted = y + dy_tang + s2 * r2 + s3 * r4
+    return np.stack((fx * x_distorted + cx, fy * y_distorted + cy), -1), ok
+
+
+def aria_fisheye_rad_tan_thin_prism(params, points):
+    """projectaria_tools' ``FisheyeRadTanThinPrism::project`` (FisheyeRadTanThinPrism.h) in
+    its vector form, with one focal length (Aria's files: ``f, cx, cy, k0..k5, p0, p1,
+    s0..s3``); Aria's pixels, the top-left pixel's centre at (0, 0) as unicam's."""
+    f, cx, cy, *extra = (float(v) for v in params)
+    k, p, s = np.array(extra[:6]), np.array(extra[6:8]), np.array(extra[8:])
+    points = np.asarray(points, dtype=np.float64)
+    ab = points[:, :2] / points[:, 2:]
+    r = np.linalg.norm(ab, axis=-1)
+    th = np.arctan(r)
+    th_radial = 1 + sum(k[i] * th ** (2 * i + 2) for i in range(6))
+    th_divr = np.where(r < np.finfo(np.float64).eps, 1.0, th / np.where(r > 0, r, 1.0))
+    xr_yr = (th_radial * th_divr)[:, None] * ab
+    norm2 = (xr_yr**2).sum(-1)
+    uv = xr_yr + 2 * (xr_yr @ p)[:, None] * xr_yr + norm2[:, None] * p
+    uv[:, 0] += s[0] * norm2 + s[1] * norm2**2
+    uv[:, 1] += s[2] * norm2 + s[3] * norm2**2
+    return f * uv + np.array([cx, cy])
+
+
+@settings(max_examples=60, deadline=None)
+@given(data=st.data(), linear=linear_params, seed=seeds)
+def test_rad_tan_thin_prism_fisheye_projects_as_colmap(data, linear, seed):
+    """Random cameras (the Spec's coefficients: Aria-sized tangential and prism terms) and
+    points all around: unicam's pixels are COLMAP's formula's to 1e-9 px wherever unicam's
+    mask holds and the point is in front (COLMAP's atan(r) is theta there), and the mask holds
+    up to the domain's half-angle."""
+    extra = data.draw(RTTP_SPEC.extra(), label="extra")
+    fx, fy, cx, cy = linear
+    camera = RadTanThinPrismFisheye(*linear, *extra, dtype=F64)
+    points = points_around(seed)
+    pixels, valid = camera.project(points)
+    expected, front = colmap_rad_tan_thin_prism_fisheye(
+        (fx, fy, cx + 0.5, cy + 0.5, *extra), points
+    )
+    expected = torch.from_numpy(expected) - 0.5
+    both = valid & torch.from_numpy(front)
+    assert both.any()
+    assert float((pixels - expected)[both].abs().max()) < 1e-9
+    theta = torch.atan2(points[:, :2].norm(dim=-1), points[:, 2])
+    assert valid[theta < (1 - 1e-9) * rttp_half_angle(*extra)].all()
+
+
+def test_rad_tan_thin_prism_fisheye_on_arias_calibrations():
+    """Project Aria's own SLAM and RGB calibrations (projectaria_tools' mps_sample): unicam's
+    pixels are projectaria_tools' formula's and COLMAP's to 1e-9 px over each camera's image,
+    and every pixel of the image circle comes back from its ray. The SLAM camera's d(theta)
+    folds at 101 degrees, inside its image's corners; the RGB's grows up to 180."""
+    for params, (width, height) in ((ARIA_SLAM_LEFT, (640, 480)), (ARIA_RGB, (2880, 2880))):
+        camera = RadTanThinPrismFisheye(*params, size=(width, height), dtype=F64)
+        u, v = torch.meshgrid(
+            torch.linspace(0, width - 1, 41, dtype=F64),
+            torch.linspace(0, height - 1, 31, dtype=F64),
+            indexing="xy",
+        )
+        rays, valid = camera.unproject(torch.stack((u, v), -1).reshape(-1, 2))
+        centre = torch.tensor(params[2:4], dtype=F64)
+        radius = torch.stack((u, v), -1).reshape(-1, 2).sub(centre).norm(dim=-1)
+        assert valid[radius < min(width, height) / 2].all() and valid.double().mean() > 0.98
+        points = rays[valid & (rays[:, 2] > 0.01)] * 3.0
+        pixels, ok = camera.project(points)
+        assert ok.all()
+        aria = aria_fisheye_rad_tan_thin_prism((params[0], *params[2:]), points.numpy())
+        assert float((pixels - torch.from_numpy(aria)).abs().max()) < 1e-9
+        colmap, _ = colmap_rad_tan_thin_prism_fisheye(
+            (params[0], params[1], params[2] + 0.5, params[3] + 0.5, *params[4:]), points.numpy()
+        )
+        assert float((pixels - torch.from_numpy(colmap - 0.5)).abs().max()) < 1e-9
+
+
+def test_rad_tan_thin_prism_fisheye_agrees_with_colmap():
+    """COLMAP's RAD_TAN_THIN_PRISM_FISHEYE row (pycolmap 4.2.1; Aria-sized made-up terms):
+    pixels to 1e-9 px for every point COLMAP projects, and rays where COLMAP's are in front
+    coming back to their pixel at least as closely as COLMAP's own."""
+    row = colmap_row("RAD_TAN_THIN_PRISM_FISHEYE")
+    camera = RadTanThinPrismFisheye(*unicam_params(row), dtype=F64)
+    points, expected = colmap_pairs(row, "project")
+    pixels, valid = camera.project(points)
+    assert valid.all()
+    assert float((pixels - expected).abs().max()) < 1e-9
+    pixels, expected = colmap_pairs(row, "unproject")
+    rays, valid = camera.unproject(pixels)
+    assert valid.all()
+    front = rays[:, 2] > 1e-6
+    assert front.double().mean() > 0.5
+    # COLMAP's iteration stops at its own tolerance (5e-11 seen)
+    assert float((rays[front] - expected[front]).abs().max()) < 1e-9
+    ours, _ = camera.project(rays[front])
+    theirs, _ = camera.project(expected[front])
+    ours = (ours - pixels[front]).abs().amax(-1)
+    theirs = (theirs - pixels[front]).abs().amax(-1)
+    assert (ours <= theirs + 1e-12).all() and float(ours.max()) < 1e-10
+
+
+def test_rad_tan_thin_prism_fisheye_is_kb4_without_the_last_terms():
+    """k4 = k5 = 0 and no tangential and prism terms: KB4 with k1..k4 = k0..k3; and its
+    tangential terms are not ThinPrismFisheye's (they act on the radially distorted point)."""
+    from unicam import KB4
+
+    g = torch.Generator().manual_seed(0)
+    points = torch.randn(5000, 3, dtype=F64, generator=g)
+    k = (-0.00676, 0.04517, -0.04352, 0.00837)
+    rttp = RadTanThinPrismFisheye(286.6, 286.5, 422.3, 395.2, *k, 0, 0, *[0] * 6, dtype=F64)
+    kb4 = KB4(286.6, 286.5, 422.3, 395.2, *k, dtype=F64)
+    a, va = rttp.project(points)
+    b, vb = kb4.project(points)
+    assert torch.equal(va, vb) and va.any()
+    torch.testing.assert_close(a[va], b[vb], rtol=1e-14, atol=1e-9)
+    pixels = torch.rand(5000, 2, dtype=F64, generator=g) * 900
+    a, va = rttp.unproject(pixels)
+    b, vb = kb4.unproject(pixels)
+    assert (va != vb).double().mean() < 1e-3
+    torch.testing.assert_close(a[va & vb], b[va & vb], rtol=0, atol=1e-11)
+    # p0 is ThinPrismFisheye's p2, but on the radially distorted point: pixels apart where the
+    # radial factor is not 1 (here 0.9 at 45 degrees: 0.04 px)
+    k = (-0.16, 0.0, 0.0, 0.0)
+    tangential = RadTanThinPrismFisheye(300, 300, 0, 0, *k, 0, 0, 1e-3, 0, *[0] * 4, dtype=F64)
+    tpf = ThinPrismFisheye(300, 300, 0, 0, k[0], k[1], 0, 1e-3, k[2], k[3], 0, 0, dtype=F64)
+    point = torch.tensor([[1.0, 0.0, 1.0]], dtype=F64)
+    assert float((tangential.project(point)[0] - tpf.project(point)[0]).abs().max()) > 0.03

@@ -41,6 +41,7 @@ from .models import (
     OpenCV,
     Pinhole,
     RadTan,
+    RadTanThinPrismFisheye,
     ThinPrismFisheye,
     get_model,
 )
@@ -63,6 +64,7 @@ __all__ = [
     "FileForm",
     "Pinhole",
     "RadTan",
+    "RadTanThinPrismFisheye",
     "SpecialCase",
     "ThinPrismFisheye",
     "get_model",

@@ -21,7 +21,7 @@ What a new model needs (tests/test_registry.py checks every point for every mode
 Example:
     >>> from unicam import MODELS
     >>> sorted(MODELS)
-    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'fov', 'kb4', 'mei', 'opencv', 'pinhole', 'radtan', 'thin_prism_fisheye', 'ucm']
+    ['cylindrical', 'ds', 'equirectangular', 'eucm', 'fov', 'kb4', 'mei', 'opencv', 'pinhole', 'rad_tan_thin_prism_fisheye', 'radtan', 'thin_prism_fisheye', 'ucm']
     >>> MODELS["eucm"].param_names
     ('fx', 'fy', 'cx', 'cy', 'alpha', 'beta')
 """
@@ -38,6 +38,7 @@ from .kb4 import KB4
 from .mei import Mei
 from .opencv import OpenCV
 from .pinhole import Pinhole
+from .rad_tan_thin_prism_fisheye import RadTanThinPrismFisheye
 from .radtan import RadTan
 from .thin_prism_fisheye import ThinPrismFisheye
 from .ucm import UCM
@@ -53,6 +54,7 @@ _REGISTERED = (
     OpenCV,
     FOV,
     ThinPrismFisheye,
+    RadTanThinPrismFisheye,
     Equirectangular,
     Cylindrical,
 )
@@ -99,6 +101,7 @@ __all__ = [
     "OpenCV",
     "Pinhole",
     "RadTan",
+    "RadTanThinPrismFisheye",
     "ThinPrismFisheye",
     "get_model",
 ]
