@@ -52,29 +52,7 @@ def _seeded_global_rngs():
     random.seed(0)
 
 
-# THE GATE for the models issue 17 adds on its own branch (mei, opencv, fov, thin_prism_fisheye,
-# rad_tan_thin_prism_fisheye): a test marked needs_model("mei") runs only once the model is
-# registered; one marked pending_model("mei") checks the refusal by name and runs only until it
-# is. Remove both markers here (and their uses) when the models have merged.
-def pytest_runtest_setup(item):
-    import unicam
-
-    for marker in item.iter_markers("needs_model"):
-        missing = [name for name in marker.args if name not in unicam.MODELS]
-        if missing:
-            pytest.skip(f"needs unicam model(s) {missing}, not registered yet (issue 17)")
-    for marker in item.iter_markers("pending_model"):
-        if all(name in unicam.MODELS for name in marker.args):
-            pytest.skip(f"{list(marker.args)} registered: the refusal by name no longer applies")
-
-
 def pytest_configure(config):
-    config.addinivalue_line(
-        "markers", "needs_model(name, ...): runs only when unicam registers the model(s)"
-    )
-    config.addinivalue_line(
-        "markers", "pending_model(name, ...): runs only until unicam registers the model(s)"
-    )
     config.addinivalue_line(
         "markers",
         "isa: compares compiled code or the eager fast paths with plain ops, which round "

@@ -108,14 +108,6 @@ def test_refusals_name_what_is_missing():
         from_kornia(skewed)
 
 
-@pytest.mark.pending_model("opencv")
-def test_rational_brown_conrady_needs_the_opencv_model():
-    params = torch.tensor([500.0, 500, 320, 240, 0.1, 0.01, 0, 0, 0.001, 0, 0, 0], dtype=F64)
-    with pytest.raises(ValueError, match="needs unicam model 'opencv'"):
-        from_kornia(kornia.sensors.camera.BrownConradyModel(ImageSize(480, 640), params))
-
-
-@pytest.mark.needs_model("opencv")
 def test_opencv_model_projects_as_kornia_brown_conrady():
     params = torch.tensor(
         [500.0, 501, 320, 240, 0.1, 0.01, 1e-3, -2e-3, 0.001, 0.05, 0.002, 1e-4], dtype=F64

@@ -36,14 +36,7 @@ COLMAP_ORACLE = json.loads((DATA / "colmap" / "oracle_projections.json").read_te
 TOLERANCE = 1e-9
 
 
-def pending(name: str, message: str):
-    """A file refused until unicam registers the model ``name`` (tests/conftest.py's gate)."""
-    return pytest.param(message, marks=pytest.mark.pending_model(name), id=name)
-
-
-# file -> the models it loads as, or the start of the message it is refused with
-# ("needs unicam model 'X'" for the models being added on their own branch).
-NEEDS = "needs unicam model"
+# file -> the models it loads as, or (a regular expression of) the message it is refused with
 EXPECTED = {
     "camodocal/LF-VIO__config__mindvision__mindvision.yaml": "model_type 'scaramuzza' is camodocal's, but not modelled",
     "camodocal/VINS-Fusion__config__A3_ptgrey__left.yaml": ("radtan",),
@@ -118,13 +111,13 @@ EXPECTED = {
     "nerfstudio/constructed_nerfstudio_docs_global_fisheye.json": ("kb4",),
     "nerfstudio/constructed_nerfstudio_docs_per_frame.json": ("radtan", "radtan"),
     "colmap/colmap__doc__format.rst__cameras.txt": ("pinhole", "pinhole", "radtan"),
-    # the whole file or nothing: refused at its first camera unicam cannot read
-    "colmap/generated_cameras.txt": "(needs unicam model '\\w+'|SIMPLE_DIVISION)",
-    "colmap/generated_cameras.bin": "(needs unicam model '\\w+'|SIMPLE_DIVISION)",
+    # the whole file or nothing: refused at its first camera unicam cannot read (COLMAP's
+    # division model; the cameras before it load, test_colmap_written_by_colmap_against_colmap)
+    "colmap/generated_cameras.txt": "model 'SIMPLE_DIVISION' is COLMAP's division model",
+    "colmap/generated_cameras.bin": "model 'SIMPLE_DIVISION' is COLMAP's division model",
 }
 LOADED = {f: m for f, m in EXPECTED.items() if isinstance(m, tuple)}
 REFUSED = {f: m for f, m in EXPECTED.items() if isinstance(m, str)}
-PENDING = {"mei", "opencv", "fov", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye"}
 
 
 def test_every_real_file_is_in_the_table():
@@ -137,19 +130,7 @@ def test_every_real_file_is_in_the_table():
     assert files == set(EXPECTED)
 
 
-def _cases(loaded: bool):
-    for file, models in LOADED.items():
-        waiting = sorted(PENDING & set(models))
-        if loaded:
-            marks = [pytest.mark.needs_model(*waiting)] if waiting else []
-            yield pytest.param(file, models, marks=marks, id=file)
-        elif waiting:
-            yield pytest.param(
-                file, waiting[0], marks=pytest.mark.pending_model(waiting[0]), id=file
-            )
-
-
-@pytest.mark.parametrize(("file", "models"), list(_cases(loaded=True)))
+@pytest.mark.parametrize(("file", "models"), LOADED.items(), ids=list(LOADED))
 def test_real_file_loads_and_projects_as_its_oracle(file, models):
     cameras = io.load(DATA / file)
     cameras = cameras if isinstance(cameras, list) else [cameras]
@@ -160,12 +141,6 @@ def test_real_file_loads_and_projects_as_its_oracle(file, models):
         assert camera.size == size and camera.dtype == F64
         worst = largest_difference(camera, name, params)
         assert worst < TOLERANCE, f"{file}: {worst} px from the oracle"
-
-
-@pytest.mark.parametrize(("file", "model"), list(_cases(loaded=False)))
-def test_real_file_needing_a_model_not_registered_is_refused_by_name(file, model):
-    with pytest.raises(io.CalibrationError, match=f"{NEEDS} '{model}', not available"):
-        io.load(DATA / file)
 
 
 @pytest.mark.parametrize(("file", "message"), REFUSED.items(), ids=list(REFUSED))
@@ -424,7 +399,8 @@ def _colmap_subset(names: set[str]) -> tuple[str, bytes]:
     return "\n".join(header + lines) + "\n", struct.pack("<Q", len(records)) + b"".join(records)
 
 
-REGISTERED_COLMAP = {
+# every COLMAP model unicam reads (all but the division models and the panorama)
+READ_COLMAP = {
     "SIMPLE_PINHOLE",
     "PINHOLE",
     "SIMPLE_RADIAL",
@@ -436,20 +412,17 @@ REGISTERED_COLMAP = {
     "SIMPLE_FISHEYE",
     "FISHEYE",
     "EUCM",
+    *("FULL_OPENCV", "FOV", "THIN_PRISM_FISHEYE", "RAD_TAN_THIN_PRISM_FISHEYE"),
 }
-NEW_COLMAP = {"FULL_OPENCV", "FOV", "THIN_PRISM_FISHEYE", "RAD_TAN_THIN_PRISM_FISHEYE"}
 
 
-def _colmap_cases():
-    yield pytest.param(REGISTERED_COLMAP, id="registered")
-    marks = pytest.mark.needs_model(
-        "opencv", "fov", "thin_prism_fisheye", "rad_tan_thin_prism_fisheye"
-    )
-    yield pytest.param(REGISTERED_COLMAP | NEW_COLMAP, marks=marks, id="with-new-models")
-
-
-@pytest.mark.parametrize("names", list(_colmap_cases()))
-def test_colmap_written_by_colmap_against_colmap(tmp_path, names):
+def test_colmap_written_by_colmap_against_colmap(tmp_path):
+    names = READ_COLMAP
+    assert {c["model"] for c in COLMAP_ORACLE["cameras"]} - names == {
+        "SIMPLE_DIVISION",
+        "DIVISION",
+        "EQUIRECTANGULAR",
+    }
     text, raw = _colmap_subset(names)
     txt, binary = tmp_path / "cameras.txt", tmp_path / "cameras.bin"
     txt.write_text(text)
@@ -470,6 +443,60 @@ def test_colmap_written_by_colmap_against_colmap(tmp_path, names):
     io.save(tmp_path / "again.bin", from_binary, metadata=meta_binary)
     assert (tmp_path / "again.txt").read_text() == text
     assert (tmp_path / "again.bin").read_bytes() == raw
+
+
+# Project Aria's left SLAM camera (projectaria_tools, data/gen1/mps_sample/trajectory/
+# online_calibration.jsonl, its first record: "FisheyeRadTanThinPrism", Params f, cx, cy,
+# k0..k5, p0, p1, s0..s3, 640 x 480) as a COLMAP RAD_TAN_THIN_PRISM_FISHEYE camera, written by
+# hand from COLMAP's documented format (doc/format.rst; cameras.bin as COLMAP's
+# WriteCamerasBinary lays it out): fx = fy = f, and cx, cy + 0.5 for COLMAP's pixel centres
+# (Aria's, as unicam's, are at integers: its images span [-0.5, W - 0.5]).
+ARIA_F, ARIA_CX, ARIA_CY = 241.74642944335938, 320.6287536621094, 242.64068603515625
+ARIA_DISTORTION = (
+    *(-0.02694184333086, 0.103186674416065, -0.072545729577541, 0.01231786981225),
+    *(0.001513113966211, -0.000479895825264, 0.001933769090101, 0.001900697243399),
+    *(-0.003100696252658, -0.000324406602885, -0.002613446209579, 1.6337084161e-05),
+)
+ARIA_COLMAP_TXT = (
+    "# Camera list with one line of data per camera:\n"
+    "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
+    "# Number of cameras: 1\n"
+    "3 RAD_TAN_THIN_PRISM_FISHEYE 640 480 241.74642944335938 241.74642944335938 "
+    "321.1287536621094 243.14068603515625 -0.02694184333086 0.103186674416065 "
+    "-0.072545729577541 0.01231786981225 0.001513113966211 -0.000479895825264 "
+    "0.001933769090101 0.001900697243399 -0.003100696252658 -0.000324406602885 "
+    "-0.002613446209579 1.6337084161e-05\n"
+)
+
+
+def test_colmap_reads_arias_rad_tan_thin_prism_fisheye(tmp_path):
+    """The cameras.txt line and the cameras.bin record of Aria's SLAM camera load as
+    RadTanThinPrismFisheye with Aria's own numbers (exactly), project as COLMAP's formula
+    (tests/test_real_world_oracles.py's transcription of models.h) to 1e-9 px, and come back
+    from a save unchanged."""
+    from test_real_world_oracles import colmap_rad_tan_thin_prism_fisheye
+
+    colmap_params = (ARIA_F, ARIA_F, ARIA_CX + 0.5, ARIA_CY + 0.5, *ARIA_DISTORTION)
+    binary = struct.pack("<Q", 1) + struct.pack("<IiQQ", 3, 11, 640, 480)
+    binary += struct.pack("<16d", *colmap_params)
+    (tmp_path / "cameras.txt").write_text(ARIA_COLMAP_TXT)
+    (tmp_path / "cameras.bin").write_bytes(binary)
+    expected = (ARIA_F, ARIA_F, ARIA_CX, ARIA_CY, *ARIA_DISTORTION)
+    points = torch.randn(2000, 3, dtype=F64, generator=torch.Generator().manual_seed(3))
+    points[:, 2] = points[:, 2].abs() + 0.3
+    for name in ("cameras.txt", "cameras.bin"):
+        camera, meta = io.load(tmp_path / name, with_metadata=True)
+        assert isinstance(camera, unicam.RadTanThinPrismFisheye) and camera.size == (640, 480)
+        assert camera.params.tolist() == list(expected)
+        pixels, valid = camera.project(points)
+        colmap, _ = colmap_rad_tan_thin_prism_fisheye(colmap_params, points.numpy())
+        assert valid.double().mean() > 0.9
+        error = (pixels - torch.from_numpy(colmap - 0.5))[valid].abs().max()
+        assert float(error) < 1e-9
+        io.save(tmp_path / f"again-{name}", camera, metadata=meta)
+        again = io.load(tmp_path / f"again-{name}")
+        assert torch.equal(again.params, camera.params)
+    assert (tmp_path / "again-cameras.bin").read_bytes() == binary
 
 
 def test_colmap_round_trip_and_refusals(tmp_path):
@@ -515,6 +542,13 @@ def test_colmap_round_trip_and_refusals(tmp_path):
         ("1 PINHOLE 640 480 500 500 320 nan\n", r"line 1.params\[3\]: expected a finite number"),
         ("1 PINHOLE 0 480 500 500 320 240\n", "positive width and height"),
         ("1 EQUIRECTANGULAR 2048 1024 2048 1024\n", "'EQUIRECTANGULAR' is COLMAP's panorama"),
+        ("1 DIVISION 640 480 500 505 320 240 -0.2\n", "'DIVISION' is COLMAP's division model"),
+        # a name COLMAP does not have: refused by it, naming every model unicam reads
+        (
+            "1 MADE_UP_FISHEYE 640 480 500 320 240 -0.2\n",
+            "model 'MADE_UP_FISHEYE' is unknown; unicam reads PINHOLE, SIMPLE_PINHOLE, .*"
+            "THIN_PRISM_FISHEYE, RAD_TAN_THIN_PRISM_FISHEYE$",
+        ),
         ("1 PINHOLE 640 480 -500 500 320 240\n", "fx must be > 0"),
         ("# only comments\n", None),
     ):
@@ -541,8 +575,8 @@ def test_colmap_round_trip_and_refusals(tmp_path):
 
 
 def _loadable(folder: str):
-    for file, models in LOADED.items():
-        if file.startswith(folder + "/") and not PENDING & set(models):
+    for file in LOADED:
+        if file.startswith(folder + "/"):
             yield file
 
 

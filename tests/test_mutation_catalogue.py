@@ -41,8 +41,6 @@ def test_ids_are_unique_and_every_module_is_covered():
         "unicam/__main__.py",
         "unicam/models/__init__.py",
         "unicam/calib/__init__.py",
-        # data: the file forms of models not registered yet (issue 17), nothing to mutate
-        "unicam/io/_pending.py",
     }
     assert modules - plumbing <= files, f"modules without a mutation: {modules - plumbing - files}"
 

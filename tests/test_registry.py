@@ -117,23 +117,13 @@ FORMATS = tuple(KEY_LENGTH)
 
 
 def _declared(format: str) -> list[str]:
-    """The registered models with a form in ``format``: their own, or the pending table's."""
-    from unicam.io._pending import PENDING
-
-    def forms(model):
-        return (*model.files, *PENDING.get(model.name, ()))
-
-    return [m.name for m in MODELS.values() if any(f.format == format for f in forms(m))]
+    """The registered models with a form in ``format``."""
+    return [m.name for m in MODELS.values() if any(f.format == format for f in m.files)]
 
 
 def _all_forms():
-    from unicam.io._pending import PENDING
-
     for model in MODELS.values():
         yield model.name, model.param_names, model.files
-    for name, forms in PENDING.items():
-        if name not in MODELS:
-            yield name, None, forms
 
 
 def test_file_forms_are_well_formed():
@@ -145,7 +135,7 @@ def test_file_forms_are_well_formed():
             assert (name, form.format, form.key) not in seen, f"{form.key} twice in {name}"
             seen.add((name, form.format, form.key))
             claimants.setdefault((form.format, form.key), []).append(form)
-            if params is not None and form.to_unicam is None:  # a renaming (and fixed values)
+            if form.to_unicam is None:  # a renaming (and fixed values)
                 names = form.intrinsics + form.distortion or params
                 names = {"fx", "fy", *names} - {"f"} if "f" in names else set(names)
                 assert names | set(form.fixed) >= set(params), (name, form)
@@ -219,7 +209,7 @@ def test_special_cases_are_well_formed_and_embed_both_ways():
 
 def test_every_format_and_file_model_is_in_the_docs_table():
     """docs/calibration-files.md's table names every format and every name a format has for a
-    camera (the models' forms and the pending table's)."""
+    camera (the models' forms)."""
     from unicam.io._common import _table
 
     text = (ROOT / "docs" / "calibration-files.md").read_text()

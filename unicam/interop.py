@@ -206,11 +206,6 @@ def from_kornia(camera: Any) -> CameraModel:
     values = dict(zip(names, camera.params.unbind(-1), strict=True))
     if name == "radtan" and any(bool((values[n] != 0).any()) for n in ("k3", "k4", "k5", "k6")):
         name = "opencv"
-        if name not in _models.MODELS:
-            raise ValueError(
-                "a BrownConradyModel with k3..k6 needs unicam model 'opencv', not available in "
-                "this unicam"
-            )
     model = _models.get_model(name)
     zero = torch.zeros_like(camera.params[..., 0])
     params = torch.stack([values.get(n, zero) for n in model.param_names], dim=-1)

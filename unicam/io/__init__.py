@@ -25,7 +25,7 @@ CPU. ``save(path, cameras, format=...)`` writes any format in ``FORMATS``.
   intrinsics).
 
 The table in docs/calibration-files.md says which model each of a format's names maps to; a
-name whose unicam model is not available is refused by that model's name.
+name that no unicam model holds exactly is refused by that name.
 
 Everything in a file that is not the cameras' intrinsics and image size (extrinsics, IMU
 noise, vignetting, topics, time offsets, ...) is kept: ``load(path, with_metadata=True)``

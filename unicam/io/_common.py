@@ -138,9 +138,7 @@ class Format:
 
 # The tables are built from the models' own declarations (``CameraModel.files``, a
 # ``FileForm`` per format the model has a name in), each time a file is read or written, so
-# that they follow the registry (``unicam.models.MODELS``); nothing here names a model. The
-# forms of models not registered yet are in ``_pending.PENDING`` (one table, moved into the
-# model files when the models land): a file that needs one is refused by the model's name.
+# that they follow the registry (``unicam.models.MODELS``); nothing here names a model.
 
 # Each format's spelling of unicam's parameter names (names not listed are spelt alike).
 # Kalibr calls the tangential coefficients p1, p2 r1, r2.
@@ -155,14 +153,13 @@ _SPELLING = {
 class _Form:
     """One camera layout of a format: the unicam model and the file's own parameter names.
 
-    ``intrinsics`` and ``distortion`` are the file's names in the file's order. ``model`` is
-    None for a model that is not registered (``name`` says which); ``holds`` tells whether a
-    file's values fit this form's ``fixed`` values; ``to_unicam`` / ``from_unicam`` map a dict
+    ``intrinsics`` and ``distortion`` are the file's names in the file's order; ``holds``
+    tells whether a file's values fit this form's ``fixed`` values; ``to_unicam`` / ``from_unicam`` map a dict
     of the file's names to the model's parameters and back (``from_unicam`` raises
     ``ValueError`` saying why a camera does not fit).
     """
 
-    model: type[CameraModel] | None
+    model: type[CameraModel]
     name: str
     key: tuple[str, ...]
     intrinsics: tuple[str, ...]
@@ -176,11 +173,11 @@ def _identity(values: dict[str, float]) -> dict[str, float]:
     return values
 
 
-def _form(model: type[CameraModel] | None, name: str, declared: FileForm) -> _Form:
+def _form(model: type[CameraModel], name: str, declared: FileForm) -> _Form:
     spelling = _SPELLING.get(declared.format, {})
     own = declared.intrinsics + declared.distortion  # unicam's names of the file's values
     if not own:  # a format of named values (Basalt): the model's own names
-        own = model.param_names if model is not None else ()
+        own = model.param_names
     file_names = tuple(spelling.get(item, item) for item in own)
     renamed = dict(zip(file_names, own, strict=True))
     back = dict(zip(own, file_names, strict=True))
@@ -188,7 +185,7 @@ def _form(model: type[CameraModel] | None, name: str, declared: FileForm) -> _Fo
     outward = declared.from_unicam or _identity
     fixed = dict(declared.fixed)
     count = len(declared.intrinsics) or len(own)
-    params = model.param_names if model is not None else ()
+    params = model.param_names
     label = "/".join(declared.key)
 
     def holds(values: dict[str, float]) -> bool:
@@ -230,26 +227,18 @@ def _form(model: type[CameraModel] | None, name: str, declared: FileForm) -> _Fo
     )
 
 
-def _declarations(format: str) -> list[tuple[type[CameraModel] | None, str, FileForm]]:
+def _declarations(format: str) -> list[tuple[type[CameraModel], str, FileForm]]:
     """Every (model, name, form) of ``format``: the registered models' own declarations in
-    the registry's order, then the pending table's (model None where not registered)."""
-    from ._pending import PENDING
-
+    the registry's order."""
     found = []
     for model in _models.MODELS.values():
         found += [(model, model.name, form) for form in model.files if form.format == format]
-    claimed = {(name, form.key) for _, name, form in found}
-    for name, forms in PENDING.items():
-        model = _models.MODELS.get(name)
-        for form in forms:
-            if form.format == format and (name, form.key) not in claimed:
-                found.append((model, name, form))
     return found
 
 
 def _table(format: str) -> dict[tuple[str, ...], list[_Form]]:
     """The forms of ``format`` by the format's key; each key's claimants in the order they
-    are tried (registry order, pending models last)."""
+    are tried (registry order)."""
     table: dict[tuple[str, ...], list[_Form]] = {}
     for model, name, declared in _declarations(format):
         table.setdefault(tuple(declared.key), []).append(_form(model, name, declared))
@@ -257,25 +246,17 @@ def _table(format: str) -> dict[tuple[str, ...], list[_Form]]:
 
 
 def _writer_forms(format: str) -> dict[str, list[_Form]]:
-    """Model name -> the forms ``save`` tries, in the model's order (registered models only)."""
+    """Model name -> the forms ``save`` tries, in the model's order."""
     forms: dict[str, list[_Form]] = {}
     for model, name, declared in _declarations(format):
-        if model is not None:
-            forms.setdefault(name, []).append(_form(model, name, declared))
+        forms.setdefault(name, []).append(_form(model, name, declared))
     return forms
 
 
 def _choose(reader: _Reader, forms: list[_Form], values: dict[str, float], where: str) -> _Form:
-    """The first claimant of a key whose fixed values the file's values have; a pending
-    model is refused by name."""
+    """The first claimant of a key whose fixed values the file's values have."""
     for form in forms:
         if form.holds(values):
-            if form.model is None:
-                raise reader.error(
-                    where,
-                    f"{'/'.join(form.key)} needs unicam model {form.name!r}, not available in "
-                    f"this unicam (it has {', '.join(_models.MODELS)})",
-                )
             return form
     raise RuntimeError(f"no form of {forms[0].key} holds {values}")  # a table out of step
 

@@ -96,7 +96,7 @@ def _camera(
             what = _UNMAPPED[model_name]
         else:
             what = "COLMAP's, but no unicam model" if model_name in _COLMAP_MODELS else "unknown"
-        readable = [key[0] for key, forms in table.items() if any(f.model for f in forms)]
+        readable = [key[0] for key in table]
         raise reader.error(
             f"{where}.model", f"model {model_name!r} is {what}; unicam reads {', '.join(readable)}"
         )
