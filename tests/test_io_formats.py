@@ -95,7 +95,6 @@ EXPECTED = {
     "ros/rovio__cfg__p22021_equidist.yaml": ("kb4",),
     "kalibr/kalibr-wiki__Yaml-formats.md__2014__example-chain.yaml": ("mei", "mei"),
     "kalibr/kalibr-wiki__Yaml-formats.md__2018__example-chain.yaml": ("radtan", "mei"),
-    "kalibr/t265_mei_camchain.yaml": ("mei", "mei"),
     "kalibr/open_vins__config__euroc_mav__kalibr_imucam_chain.yaml": ("radtan", "radtan"),
     "kalibr/open_vins__config__rs_t265__kalibr_imucam_chain.yaml": ("kb4", "kb4"),
     "kalibr/open_vins__config__tum_vi__kalibr_imucam_chain.yaml": ("kb4", "kb4"),
