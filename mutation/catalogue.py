@@ -68,6 +68,11 @@ TESTS: dict[str, tuple[str, ...]] = {
         *_MODEL_TESTS,
         "tests/test_real_world_oracles.py",
     ),
+    "unicam/models/rad_tan_thin_prism_fisheye.py": (
+        "unicam/models/rad_tan_thin_prism_fisheye.py",
+        *_MODEL_TESTS,
+        "tests/test_real_world_oracles.py",
+    ),
     "unicam/distortion.py": (
         "unicam/distortion.py",
         *_MODEL_TESTS,
@@ -302,9 +307,9 @@ MUTATIONS: list[Mutation] = [
     M(
         "kb4-poly-k4",
         "unicam/models/kb4.py",
-        "return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k4)))",
-        "return 1 + theta2 * (k1 + theta2 * (k2 + theta2 * (k3 + theta2 * k3)))",
-        "KB4 polynomial with k3 in place of k4",
+        "value = k[-1]",
+        "value = k[-2]",
+        "KB4 polynomial with k3 in place of k4 (the last coefficient for the one before)",
         first=("tests/test_opencv_polynomial.py",),
     ),
     M(
@@ -318,8 +323,8 @@ MUTATIONS: list[Mutation] = [
     M(
         "kb4-slope",
         "unicam/models/kb4.py",
-        "return 1 + theta2 * (3 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
-        "return 1 + theta2 * (2 * k1 + theta2 * (5 * k2 + theta2 * (7 * k3 + theta2 * (9 * k4))))",
+        "value = (2 * i + 3) * k[i] + theta2 * value",
+        "value = (2 * i + 3 - (i == 0)) * k[i] + theta2 * value",
         "KB4's d'(theta) with 2 k1 for 3 k1 (Newton's steps and the implicit gradient)",
         first=("tests/test_gradients.py::test_gradcheck_unproject",),
     ),
@@ -402,6 +407,22 @@ MUTATIONS: list[Mutation] = [
         "k1, k2, k3, k4, p1, p2, sx1, sy1 = extra",
         "COLMAP's THIN_PRISM_FISHEYE order (k1 k2 p1 p2 k3 k4) read as KB4's",
         first=("tests/test_real_world_oracles.py",),
+    ),
+    M(
+        "rad-tan-thin-prism-fisheye-p0-as-p1",
+        "unicam/models/rad_tan_thin_prism_fisheye.py",
+        "tangential=(p1, p0)",
+        "tangential=(p0, p1)",
+        "Aria's p0 taken for OpenCV's p1 (it multiplies s + 2 x^2 in x: OpenCV's p2)",
+        first=("tests/test_real_world_oracles.py",),
+    ),
+    M(
+        "rad-tan-thin-prism-fisheye-mask-no-disc",
+        "unicam/models/rad_tan_thin_prism_fisheye.py",
+        "valid = nonzero & (theta.detach() < theta_max) & ((theta * poly).detach() < top)",
+        "valid = nonzero & (theta.detach() < theta_max)",
+        "projection valid past the disc on which the tangential and prism map is one-to-one",
+        first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
         "cylindrical-unproject-range",
