@@ -32,10 +32,11 @@ from unicam.calib import (
     StaticFrames,
     TooFewFrames,
     TooLittleTexture,
+    Tracks,
     calibrate,
     size_guess,
 )
-from unicam.calib.pipeline import mapping_jacobian
+from unicam.calib.pipeline import _parallax, mapping_jacobian
 from unicam.convert import mapping_error
 from unicam.synthetic import Room, render, render_sequence, trajectory, write_euroc
 
@@ -44,6 +45,7 @@ TRUTH = DS(70.0, 70.5, 63.2, 47.9, xi=-0.2, alpha=0.57, size=(128, 96), dtype=to
 #: the bound the small sequence's calibration must meet (it reaches about a tenth of it; the
 #: size guess starts 20 px away)
 BOUND = 0.15
+F64 = torch.float64
 
 
 @pytest.fixture(autouse=True)
@@ -118,6 +120,10 @@ def test_command_line_calibrates_a_euroc_folder_from_the_size_guess(from_the_com
     assert (out / "tracks.png").stat().st_size > 1000
     assert "predicted mapping error" in done.stdout
     assert f"wrote {out / 'calibration.json'}" in done.stdout
+    # a translating, turning camera: nothing to flag
+    assert report["reliable"] is True and report["warnings"] == [], report["warnings"]
+    assert report["parallax"] > CalibrationOptions().min_parallax_ratio * report["parallax_noise"]
+    assert "UNRELIABLE" not in done.stdout and "warning" not in done.stdout
 
 
 def test_command_line_calibrates_a_video_and_writes_kalibr(sequence, tmp_path):
@@ -317,3 +323,75 @@ def test_command_line_refusals_exit_2_and_write_no_calibration(tmp_path, cause, 
     assert len(done.stderr.strip().splitlines()) == 1
     assert not (out / "calibration.json").exists()
     assert json.loads((out / "report.json").read_text())["refused"] == cause
+
+
+# ------------------------------------------------------------------------------------------------
+# the degeneracy check: results the frames cannot vouch for are flagged
+
+
+def synthetic_tracks(translation: float, noise: float = 0.03) -> Tracks:
+    """Exact tracks of 300 points 2 or 4.5 m away seen by ``TRUTH`` along a turning path
+    (``translation`` m a keyframe sideways), with Gaussian pixel noise: no renderer, no
+    tracker."""
+    from unicam.calib.geometry import so3_exp
+
+    g = torch.Generator().manual_seed(0)
+    direction = torch.nn.functional.normalize(torch.randn(600, 3, generator=g, dtype=F64), dim=-1)
+    direction[:, 2] = direction[:, 2].abs() + 0.8
+    direction = direction / direction.norm(dim=-1, keepdim=True)
+    # piecewise-constant depth, as walls and boxes: neighbours mostly at one depth, so only
+    # the edges between the pieces show parallax
+    stripe = torch.floor(direction[:, 0] * 6) % 2
+    points = direction * (2.0 + 2.5 * stripe)[:, None]
+    K = 16
+    steps = torch.arange(K, dtype=F64)[:, None]
+    R = so3_exp(torch.cat([0.03 * steps, 0.02 * steps, 0.01 * steps], dim=-1))
+    centres = torch.cat([translation * steps, 0.3 * translation * steps, 0 * steps], dim=-1)
+    in_camera = (R[:, None] @ (points[None] - centres[:, None])[..., None])[..., 0]
+    pixel, valid = TRUTH.project(in_camera)
+    pixel = pixel + noise * torch.randn(pixel.shape, generator=g, dtype=F64)
+    width, height = TRUTH.size
+    inside = (pixel[..., 0] > 0) & (pixel[..., 0] < width - 1) & (pixel[..., 1] > 0)
+    seen = valid & inside & (pixel[..., 1] < height - 1)
+    keyframe, track_id = torch.nonzero(seen, as_tuple=True)
+    n = keyframe.numel()
+    return Tracks(
+        size=TRUTH.size, frames=K, keyframes=np.arange(K), track=track_id.numpy(),
+        keyframe=keyframe.numpy(), pixel=pixel[keyframe, track_id].numpy(),
+        quality=np.ones(n), detected=np.zeros(K), alive=np.zeros(K), motion=np.zeros(K),
+        frame_motion=np.zeros(K),
+    )  # fmt: skip
+
+
+def test_parallax_sees_translation_and_not_rotation():
+    # the tracks' parallax is the noise for a pure rotation (whatever the camera turns) and
+    # grows with the translation; the noise floor is of the pixel noise's order
+    ratios = []
+    for translation in (0.0, 0.005, 0.05):
+        parallax, noise = _parallax(synthetic_tracks(translation))
+        assert 0.01 < noise < 0.5, (translation, noise)
+        ratios.append(parallax / noise)
+    assert ratios[0] < CalibrationOptions().min_parallax_ratio < ratios[2], ratios
+    assert ratios[0] < ratios[1] < ratios[2], ratios
+
+
+def test_flags_a_camera_that_only_rotates():
+    # a DS camera turning on the spot: the calibrator ends pixels off (the points' depths
+    # traded for the intrinsics) with a small residual; the report says not to trust it
+    frames = render_sequence(TRUTH, frames=48, seed=3, supersample=2, rotation=0.06, translation=0)
+    options = CalibrationOptions(max_uncertainty=None)
+    report = calibrate(frames.images, "ds", options=options).report
+    assert not report.reliable and report.warnings, report.summary()
+    assert report.parallax < options.min_parallax_ratio * report.parallax_noise
+    assert "UNRELIABLE" in report.summary()
+
+
+def test_flags_a_calibration_from_few_tracks(sequence):
+    from unicam.calib import calibrate_tracks, track
+
+    tracks = track(as_uint8(sequence.images))
+    few = tracks.subset(tracks.track < 60)
+    report = calibrate_tracks(few, "ds", options=CalibrationOptions(max_uncertainty=None)).report
+    assert report.tracks < 100
+    assert not report.reliable
+    assert any("tracks in the final adjustment" in w for w in report.warnings), report.warnings

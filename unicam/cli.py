@@ -17,7 +17,8 @@ This module imports only the standard library and unicam at import time; numpy i
 where it is used and OpenCV (``undistort`` and ``calibrate`` need it) lazily, with an error that
 says how to install it. ``calibrate`` refuses frames that do not determine the camera (too few,
 static, textureless, without rotation, too uncertain a result) with exit status 2 and a line
-naming the cause, and writes no calibration then.
+naming the cause, and writes no calibration then; a result written but flagged as unreliable
+(``CalibrationReport.reliable``) ends with a warning line.
 """
 
 from __future__ import annotations
@@ -500,6 +501,13 @@ def _calibrate(args: argparse.Namespace, out: Any) -> None:
         print(result.report.summary(), file=out)
     written = [calibration_path, report_path] + ([] if args.no_picture else [picture])
     print(f"wrote {', '.join(written)}", file=out)
+    if not result.report.reliable:
+        # written all the same (it may still be the best start there is), but said last
+        print(
+            "warning: the calibration is flagged as unreliable (report.json: reliable false): "
+            + "; ".join(result.report.warnings),
+            file=out,
+        )
 
 
 # ------------------------------------------------------------------------------------------------
@@ -639,7 +647,10 @@ def _parser() -> argparse.ArgumentParser:
         "time taken) and OUT/tracks.png (the tracks and their residuals). Refuses, with exit "
         "status 2 and no calibration, frames that do not determine the camera: too few, static, "
         "too little texture, no rotation (pure or forward translation), or a result more "
-        "uncertain than --max-uncertainty. Needs OpenCV (pip install unicam[calib]).",
+        "uncertain than --max-uncertainty. A result it writes but cannot vouch for (too little "
+        "parallax: the camera hardly translates; few keyframes reconstructed; few tracks; a "
+        "predicted mapping error above 0.1 px) ends with a warning and report.json's reliable "
+        "false, with the reasons in its warnings. Needs OpenCV (pip install unicam[calib]).",
     )
     calibrate.add_argument("frames", metavar="FRAMES", help="EuRoC folder, image folder or video")
     calibrate.add_argument(

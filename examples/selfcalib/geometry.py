@@ -169,7 +169,10 @@ class GeometricStart:
 def start_from_geometry(sequence, model: type[CameraModel], holdout: int = 5, log=print):
     """Track ``sequence.frames`` (the training resolution), hold every ``holdout``-th track
     out for the guard, calibrate from the rest (never refused for its predicted uncertainty
-    alone: that is reported as ``predicted_mapping_error_px``); a ``GeometricStart``."""
+    alone: that is reported as ``predicted_mapping_error_px``, and a result the calibrator
+    flags as unreliable, ``reliable`` False with its ``warnings``, is still the start: in
+    every flagged case measured it was closer to the truth than the size guess); a
+    ``GeometricStart``."""
     clock = time.perf_counter()
     frames = [frame[0].numpy() for frame in sequence.frames]
     try:
@@ -199,5 +202,9 @@ def start_from_geometry(sequence, model: type[CameraModel], holdout: int = 5, lo
         "tracks": calibration.report.tracks,
         "held_out_tracks": guard.tracks if guard is not None else 0,
         "max_rotation_deg": calibration.report.max_rotation,
+        "parallax_px": calibration.report.parallax,
+        "parallax_noise_px": calibration.report.parallax_noise,
+        "reliable": calibration.report.reliable,
+        "warnings": calibration.report.warnings,
     }
     return GeometricStart(camera, guard, report, seconds=time.perf_counter() - clock)

@@ -463,6 +463,17 @@ def _geometric(args, sequences, world, quiet: bool, use_guard: bool) -> dict:
                         + _mapping(result.camera, sequences, sequence.name),
                         flush=True,
                     )
+            for name, result in found.items():
+                if result.camera is not None and not result.report["reliable"]:
+                    # kept as the start (closer than the size guess in every flagged case
+                    # measured), but the user is told, quiet or not
+                    role = "it starts from" if args.init == "geometry" else "behind its guard"
+                    print(
+                        f"warning: {name}: the geometric calibration {role} is flagged as "
+                        "unreliable: " + "; ".join(result.report["warnings"]),
+                        file=sys.stderr,
+                        flush=True,
+                    )
     if args.init == "geometry":
         for name, result in found.items():
             if result.camera is None:

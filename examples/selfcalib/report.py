@@ -189,3 +189,10 @@ def print_summary(report: dict, learned: dict[str, CameraModel]) -> None:
                 "the start)"
                 + (f"; the last epoch's camera was {final:.3f} px off" if final is not None else "")
             )
+        geometry = start.get("geometry", {})
+        if geometry.get("reliable") is False:
+            print(
+                f"{name}: warning: the geometric calibration was flagged as unreliable ("
+                + "; ".join(geometry["warnings"])
+                + ")"
+            )

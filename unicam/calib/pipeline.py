@@ -22,6 +22,12 @@ report. The steps:
    parameter's standard deviation, the predicted mapping error (1 sigma) of the result and
    the parameters whose uncertainty moves pixels most (named as poorly constrained). A
    result too uncertain to use is refused.
+8. **Degeneracy check**: a result is flagged as unreliable (``CalibrationReport.reliable``,
+   with its ``warnings``) when the tracks show too little motion parallax (a camera that
+   hardly translates, measured from the tracks with no model: the calibration can trade the
+   points' depths for the intrinsics and land in a false minimum its residual and covariance
+   do not see), when few keyframes or tracks made it into the reconstruction, or when the
+   predicted mapping error is large.
 """
 
 from __future__ import annotations
@@ -176,7 +182,14 @@ class CalibrationOptions:
         max_uncertainty: refuse when the predicted mapping error (1 sigma) exceeds this,
             pixels (None: never).
         flag_uncertainty: name a parameter as poorly constrained when its own 1-sigma
-            uncertainty (the others following it) moves pixels by more than this.
+            uncertainty (the others following it) moves pixels by more than this; a result
+            whose predicted mapping error exceeds it is flagged as unreliable.
+        min_parallax_ratio: flag the result as unreliable when the tracks' motion parallax
+            is less than this many times the tracking noise (a camera that hardly
+            translates: ``CalibrationReport.parallax``).
+        min_registered_fraction: flag it when fewer than this fraction of the keyframes
+            could be reconstructed.
+        min_reliable_tracks: flag it when fewer tracks than this are in the final adjustment.
         sweep: relative focal lengths tried by the focal sweep (times the size guess).
         sweep_pairs: keyframe pairs the focal sweep fits two-view geometry to.
         sweep_candidates: the best local minima of the sweep from which the first keyframes
@@ -210,6 +223,9 @@ class CalibrationOptions:
     min_rotation: float = 3.0
     max_uncertainty: float | None = 0.5
     flag_uncertainty: float = 0.1
+    min_parallax_ratio: float = 2.5
+    min_registered_fraction: float = 0.5
+    min_reliable_tracks: int = 100
     sweep: tuple[float, ...] = tuple(2.0 ** (k / 8) for k in range(-14, 11))
     sweep_pairs: int = 8
     sweep_candidates: int = 1
@@ -260,6 +276,14 @@ class CalibrationReport:
         seconds: time taken in all, and ``timings`` by step.
         timings: seconds per step (tracking, sweep, incremental, final, uncertainty).
         tracker: the tracker's counts (cuts by kind, corners detected).
+        parallax: the motion parallax the tracks show, pixels, with no camera model: how far
+            tracks move from what their neighbours' motion predicts between keyframes 8
+            apart (90th percentile; a pure rotation shows none, only the noise).
+        parallax_noise: the same between consecutive keyframes (median): the noise floor.
+        reliable: False when the frames cannot constrain the camera whatever the residual
+            says (``warnings`` names why): too little parallax, few keyframes reconstructed,
+            few tracks, or a large predicted mapping error.
+        warnings: one line per reason the result is flagged.
 
     Example:
         ``calibrate``'s example makes one: ``result.report.summary()`` prints it,
@@ -294,6 +318,10 @@ class CalibrationReport:
     seconds: float
     timings: dict[str, float]
     tracker: dict
+    parallax: float
+    parallax_noise: float
+    reliable: bool
+    warnings: list[str]
 
     def to_dict(self) -> dict:
         """The report as plain JSON-ready values."""
@@ -329,6 +357,12 @@ class CalibrationReport:
             )
         if self.at_bound:
             lines.append("held at a bound of the model: " + ", ".join(self.at_bound))
+        lines.append(
+            f"parallax {self.parallax:.3f} px against tracking noise {self.parallax_noise:.3f} px"
+        )
+        if not self.reliable:
+            lines.append("UNRELIABLE: the frames may not constrain this camera:")
+            lines += [f"  - {warning}" for warning in self.warnings]
         return "\n".join(lines)
 
 
@@ -924,6 +958,99 @@ def _reject_outliers(state: _State, sigmas: float) -> int:
 
 
 # ------------------------------------------------------------------------------------------------
+# degeneracy: what the motion did not give
+
+
+def _local_residuals(start: Tensor, end: Tensor, neighbours: int) -> Tensor:
+    """Each track's displacement ``end - start`` ``(n, 2)`` against the quadratic fit to the
+    displacements of its ``neighbours`` nearest tracks (in ``start``): ``(n,)`` pixels."""
+    displacement = end - start
+    distance = torch.cdist(start, start)
+    distance.fill_diagonal_(math.inf)
+    nearest = distance.topk(neighbours, largest=False).indices
+    offset = start[nearest] - start[:, None]  # (n, k, 2), centred on the track itself
+    # the scale keeps the normal equations well conditioned
+    offset = offset / offset.norm(dim=-1).amax(dim=-1).clamp(min=1e-9)[:, None, None]
+    x, y = offset[..., 0:1], offset[..., 1:2]
+    design = torch.cat([torch.ones_like(x), x, y, x * x, x * y, y * y], dim=-1)
+    fit = torch.linalg.lstsq(design, displacement[nearest]).solution  # (n, 6, 2)
+    return (fit[:, 0] - displacement).norm(dim=-1)  # the fit's value at the track itself
+
+
+def _parallax(
+    tracks: Tracks, gap: int = 8, neighbours: int = 20, min_common: int = 30
+) -> tuple[float, float]:
+    """The motion parallax the tracks show, model-free: ``(parallax, noise)`` in pixels.
+
+    A camera that only rotates moves every image point by the same smooth function of its
+    position (any central model), so a track's displacement between two keyframes is what a
+    quadratic fit to its neighbours' displacements predicts, up to the tracking noise; a
+    translating camera moves near and far points differently. ``parallax`` is the median
+    over keyframe pairs ``gap`` apart (fewer where the tracks do not last that long) of the
+    90th percentile of that misprediction; ``noise`` the median misprediction between
+    consecutive keyframes (what the tracker and the fit leave). NaN where no pair of
+    keyframes shares ``min_common`` tracks."""
+    track_ids = torch.as_tensor(tracks.track, dtype=torch.long)
+    keyframe = torch.as_tensor(tracks.keyframe, dtype=torch.long)
+    pixel = torch.as_tensor(tracks.pixel, dtype=F64)
+    K = len(tracks.keyframes)
+    table = torch.full((K, tracks.count), -1, dtype=torch.long)
+    table[keyframe, track_ids] = torch.arange(track_ids.numel())
+
+    def per_pair(step: int, statistic: Callable[[Tensor], float]) -> list[float]:
+        values = []
+        for a in range(K - step):
+            both = (table[a] >= 0) & (table[a + step] >= 0)
+            if int(both.sum()) < min_common:
+                continue
+            start, end = pixel[table[a, both]], pixel[table[a + step, both]]
+            values.append(statistic(_local_residuals(start, end, neighbours)))
+        return values
+
+    noise = per_pair(1, lambda r: float(r.median()))
+    signal: list[float] = []
+    for step in range(min(gap, K - 1), 1, -1):
+        signal = per_pair(step, lambda r: float(r.quantile(0.9)))
+        if len(signal) >= 3:
+            break
+    if not noise or not signal:
+        return math.nan, math.nan
+    return float(np.median(signal)), float(np.median(noise))
+
+
+def _degeneracies(report: CalibrationReport, options: CalibrationOptions) -> list[str]:
+    """What makes the result untrustworthy whatever its residual says: one line each."""
+    found = []
+    ratio = report.parallax / max(report.parallax_noise, 1e-9)
+    if math.isfinite(ratio) and ratio < options.min_parallax_ratio:
+        found.append(
+            f"the camera hardly translates: the tracks' parallax is {report.parallax:.3f} px, "
+            f"{ratio:.1f} times the tracking noise ({report.parallax_noise:.3f} px; at least "
+            f"{options.min_parallax_ratio:g} wanted): the points' depths are not determined "
+            "and the reconstruction can trade them for the intrinsics (a pure rotation ended "
+            "8-12 px off in tests); translate as well as turn"
+        )
+    if report.keyframes < options.min_registered_fraction * report.keyframes_tracked:
+        found.append(
+            f"only {report.keyframes} of {report.keyframes_tracked} keyframes were "
+            "reconstructed: the rest of the motion did not fit the camera found"
+        )
+    if report.tracks < options.min_reliable_tracks:
+        found.append(
+            f"only {report.tracks} tracks in the final adjustment (at least "
+            f"{options.min_reliable_tracks} wanted)"
+        )
+    if report.predicted_mapping_error > options.flag_uncertainty:
+        named = ", ".join(report.poorly_constrained) or "no single parameter"
+        found.append(
+            f"the predicted mapping error is {report.predicted_mapping_error:.3f} px at 1 sigma "
+            f"(above {options.flag_uncertainty:g}; poorly constrained: {named}), and a false "
+            "minimum can be several times further off than that"
+        )
+    return found
+
+
+# ------------------------------------------------------------------------------------------------
 # the covariance and what it says
 
 
@@ -1168,6 +1295,7 @@ def _from_tracks(
             f"{motion:.3f} px a frame), giving {len(tracks.keyframes)} keyframes where "
             f"{options.min_keyframes} are needed; move and turn the camera"
         )
+    parallax, parallax_noise = _parallax(tracks)
     guess = size_guess(model, tracks.size)
     threshold = max(0.75, (width + height) / 616)  # RANSAC's at the end, pixels (2 at 752 x 480)
     K = len(tracks.keyframes)
@@ -1316,7 +1444,13 @@ def _from_tracks(
             "cut": dict(tracks.cut),
             "corners_first_keyframe": int(tracks.detected[0]),
         },
+        parallax=parallax,
+        parallax_noise=parallax_noise,
+        reliable=True,
+        warnings=[],
     )
+    report.warnings = _degeneracies(report, options)
+    report.reliable = not report.warnings
     log(report.summary())
     if options.max_uncertainty is not None and predicted > options.max_uncertainty:
         named = ", ".join(poorly) if poorly else "the intrinsics together"
