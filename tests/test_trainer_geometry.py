@@ -56,6 +56,8 @@ def test_default_start_is_the_calibrator_and_the_guard_keeps_its_best(sequence, 
     start = report["start"][name]
     assert report["init"] == "geometry" and start["geometry"]["keyframes"] >= 6
     assert start["geometry"]["held_out_tracks"] > 20
+    # a turning, translating camera: the calibrator's degeneracy check has nothing to flag
+    assert start["geometry"]["reliable"] is True and start["geometry"]["warnings"] == []
     assert start["mapping_error_px"] < 0.3  # the calibrator's camera, not the size guess (17 px)
     with open(tmp_path / "intrinsics.csv") as file:
         rows = list(csv.DictReader(file))
@@ -124,3 +126,27 @@ def test_pair_poses_chain_and_mirror():
     plain = poses(targets, no_flip)
     for a, b in zip(flipped, plain, strict=True):
         assert torch.allclose(a[[0, 2]], M @ b[[0, 2]] @ M) and torch.equal(a[1], b[1])
+
+
+def test_a_start_the_calibrator_flags_is_kept_and_said(tmp_path, capsys):
+    """A camera that only turns: the calibrator's result is flagged as unreliable; the trainer
+    still starts from it (closer than the size guess in every flagged case measured) and says
+    so on stderr and in report.json."""
+    trainer = load_trainer()
+    root = tmp_path / "turning"
+    write_euroc(
+        render_sequence(TRUTH, frames=40, supersample=2, rotation=0.05, translation=0), root
+    )
+    argv = [
+        "--model", "ds", "--data", str(root), "--size", "128x96", "--epochs", "1",
+        "--warmup-epochs", "1", "--steps-per-epoch", "1", "--batch-size", "2", "--width", "8",
+        "--quiet", "--out", str(tmp_path / "out"),
+    ]  # fmt: skip
+    report = trainer.train(argv)
+    geometry = report["start"]["turning"]["geometry"]
+    assert geometry["reliable"] is False and geometry["warnings"], geometry
+    # the start is the calibrator's camera, not the size guess
+    assert report["start"]["turning"]["parameters"]["fx"] != pytest.approx((128 + 96) / 2)
+    captured = capsys.readouterr()
+    assert "flagged as unreliable" in captured.err
+    assert geometry["warnings"][0] in captured.err
