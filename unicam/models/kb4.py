@@ -186,6 +186,28 @@ def invert(k: Sequence[Tensor], r: Tensor, iterations: int) -> tuple[Tensor, Ten
     return theta, converged & (theta < theta_max)
 
 
+def sphere_angle(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, ...]:
+    """A point's direction on the unit sphere and its angle from the optical axis:
+    ``(x, y, rho, theta, nonzero)``, with ``rho = sin(theta)`` the distance from the axis and
+    ``nonzero`` false at the origin (whose direction is taken as the axis). The fisheye
+    models' common first step (KB4 and COLMAP's thin-prism fisheyes)."""
+    # On the unit sphere, after scaling by the largest component so that neither huge nor
+    # tiny points over- or underflow: there rho = sin(theta), and rho = 0 is the axis.
+    # The result does not depend on the scale (a point and its multiples project alike),
+    # so the scale carries no gradient: it is computed detached, its reciprocal once.
+    xd, yd, zd = x.detach(), y.detach(), z.detach()
+    scale = torch.maximum(torch.maximum(xd.abs(), yd.abs()), zd.abs())
+    nonzero = scale * scale > tiny(x.dtype)
+    inverse = torch.where(nonzero, scale, 1.0).reciprocal_()
+    x, y = x * inverse, y * inverse
+    z = torch.where(nonzero, z * inverse, 1.0)  # the origin: any unit point
+    inverse = torch.rsqrt(x * x + y * y + z * z)
+    x, y, z = x * inverse, y * inverse, z * inverse
+    rho, off_axis = nonzero_sqrt(x * x + y * y, tiny(x.dtype))
+    theta = torch.atan2(torch.where(off_axis, rho, 0.0), z)
+    return x, y, rho, theta, nonzero
+
+
 def _theta_over_sin(theta: Tensor, sin: Tensor) -> Tensor:
     """``theta / sin(theta)``, by its series near 0 where the quotient's gradient is noise."""
     small = theta < 1e-3
@@ -304,20 +326,7 @@ class KB4(CameraModel):
     @classmethod
     def _project(cls, extra, x, y, z):
         theta_max, _, _ = limits(extra)
-        # On the unit sphere, after scaling by the largest component so that neither huge nor
-        # tiny points over- or underflow: there rho = sin(theta), and rho = 0 is the axis.
-        # The result does not depend on the scale (a point and its multiples project alike),
-        # so the scale carries no gradient: it is computed detached, its reciprocal once.
-        xd, yd, zd = x.detach(), y.detach(), z.detach()
-        scale = torch.maximum(torch.maximum(xd.abs(), yd.abs()), zd.abs())
-        nonzero = scale * scale > tiny(x.dtype)
-        inverse = torch.where(nonzero, scale, 1.0).reciprocal_()
-        x, y = x * inverse, y * inverse
-        z = torch.where(nonzero, z * inverse, 1.0)  # the origin: any unit point
-        inverse = torch.rsqrt(x * x + y * y + z * z)
-        x, y, z = x * inverse, y * inverse, z * inverse
-        rho, off_axis = nonzero_sqrt(x * x + y * y, tiny(x.dtype))
-        theta = torch.atan2(torch.where(off_axis, rho, 0.0), z)
+        x, y, rho, theta, nonzero = sphere_angle(x, y, z)
         # (x, y) d(theta) / rho = (x, y) (theta / sin theta) poly(theta^2)
         factor = _theta_over_sin(theta, rho) * _poly(extra, theta * theta)
         valid = nonzero & (theta < theta_max)

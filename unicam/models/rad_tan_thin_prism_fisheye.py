@@ -14,7 +14,7 @@ import torch
 from .. import distortion
 from ..base import CameraModel, FileForm
 from ..numerics import nonzero_sqrt, tiny
-from .kb4 import _poly, _sin_over_theta, _theta_over_sin, invert, limits
+from .kb4 import _poly, _sin_over_theta, _theta_over_sin, invert, limits, sphere_angle
 
 
 def _radial(extra):
@@ -136,17 +136,7 @@ class RadTanThinPrismFisheye(CameraModel):
     def _project(cls, extra, x, y, z):
         radial, k = _radial(extra), _coefficients(extra)
         theta_max, top = _disc(radial, k)
-        # onto the unit sphere after scaling by the largest component, as KB4
-        xd, yd, zd = x.detach(), y.detach(), z.detach()
-        scale = torch.maximum(torch.maximum(xd.abs(), yd.abs()), zd.abs())
-        nonzero = scale * scale > tiny(x.dtype)
-        inverse = torch.where(nonzero, scale, 1.0).reciprocal_()
-        x, y = x * inverse, y * inverse
-        z = torch.where(nonzero, z * inverse, 1.0)
-        inverse = torch.rsqrt(x * x + y * y + z * z)
-        x, y, z = x * inverse, y * inverse, z * inverse
-        rho, off_axis = nonzero_sqrt(x * x + y * y, tiny(x.dtype))
-        theta = torch.atan2(torch.where(off_axis, rho, 0.0), z)
+        x, y, rho, theta, nonzero = sphere_angle(x, y, z)
         poly = _poly(radial, theta * theta)
         valid = nonzero & (theta.detach() < theta_max) & ((theta * poly).detach() < top)
         factor = _theta_over_sin(theta, rho) * poly

@@ -13,7 +13,7 @@ import torch
 from .. import distortion
 from ..base import CameraModel, FileForm, SpecialCase
 from ..numerics import nonzero_sqrt, tiny
-from .kb4 import _sin_over_theta, _theta_over_sin
+from .kb4 import _sin_over_theta, _theta_over_sin, sphere_angle
 
 
 def _coefficients(extra):
@@ -98,17 +98,7 @@ class ThinPrismFisheye(CameraModel):
     def _project(cls, extra, x, y, z):
         k = _coefficients(extra)
         disc = _disc(k)
-        # onto the unit sphere after scaling by the largest component, as KB4
-        xd, yd, zd = x.detach(), y.detach(), z.detach()
-        scale = torch.maximum(torch.maximum(xd.abs(), yd.abs()), zd.abs())
-        nonzero = scale * scale > tiny(x.dtype)
-        inverse = torch.where(nonzero, scale, 1.0).reciprocal_()
-        x, y = x * inverse, y * inverse
-        z = torch.where(nonzero, z * inverse, 1.0)
-        inverse = torch.rsqrt(x * x + y * y + z * z)
-        x, y, z = x * inverse, y * inverse, z * inverse
-        rho, off_axis = nonzero_sqrt(x * x + y * y, tiny(x.dtype))
-        theta = torch.atan2(torch.where(off_axis, rho, 0.0), z)
+        x, y, rho, theta, nonzero = sphere_angle(x, y, z)
         valid = nonzero & (theta.detach() < disc)
         factor = _theta_over_sin(theta, rho)
         xp, yp = x * factor, y * factor
