@@ -9,6 +9,7 @@ import torch
 
 from ..base import Bound, CameraModel, FileForm, SpecialCase
 from ..numerics import in_front, safe_reciprocal
+from .kb4 import _sin_over_theta
 
 
 def _tan_ratio(w):
@@ -27,14 +28,6 @@ def _atan_ratio(q):
     series = 1 - q2 / 3 + q2 * q2 / 5
     safe = torch.where(small, 1.0, q)
     return torch.where(small, series, torch.atan(safe) / safe)
-
-
-def _sinc(phi):
-    small = phi < 1e-3
-    p2 = phi * phi
-    series = 1 - p2 / 6 + p2 * p2 / 120
-    safe = torch.where(small, 1.0, phi)
-    return torch.where(small, series, torch.sin(safe) / safe)
 
 
 class FOV(CameraModel):
@@ -122,7 +115,7 @@ class FOV(CameraModel):
         phi = torch.where(valid, phi, 0.0)
         # (x, y) / z = m tan(phi) / (2 tan(w / 2) r_d): the ray (m sinc(phi) w / (2 tan(w / 2)),
         # cos(phi)), normalised
-        factor = _sinc(phi) / _tan_ratio(w)
+        factor = _sin_over_theta(phi) / _tan_ratio(w)
         rx, ry, rz = mx * factor, my * factor, torch.cos(phi)
         # normalised after scaling by the largest component: m may be far past where its
         # square overflows
