@@ -157,18 +157,22 @@ def radtan_project(params, points):
     return torch.stack([fx * mx + cx, fy * my + cy], dim=-1), points[..., 2] > 0
 
 
-def radtan_unproject(params, pixels):
-    fx, fy, cx, cy, k1, k2, p1, p2 = params
-    x0 = (pixels[..., 0] - cx) / fx
-    y0 = (pixels[..., 1] - cy) / fy
+def _radtan_undistort(x0, y0, k1, k2, p1, p2):
+    """OpenCV's fixed-point iteration (undistortPoints, and cv2.omnidir's for Mei)."""
     x, y = x0, y0
-    for _ in range(RADTAN_ITERATIONS):  # OpenCV's fixed-point iteration (undistortPoints)
+    for _ in range(RADTAN_ITERATIONS):
         r2 = x**2 + y**2
         radial = 1 + k1 * r2 + k2 * r2**2
         dx = 2 * p1 * x * y + p2 * (r2 + 2 * x**2)
         dy = p1 * (r2 + 2 * y**2) + 2 * p2 * x * y
         x = (x0 - dx) / radial
         y = (y0 - dy) / radial
+    return x, y
+
+
+def radtan_unproject(params, pixels):
+    fx, fy, cx, cy, k1, k2, p1, p2 = params
+    x, y = _radtan_undistort((pixels[..., 0] - cx) / fx, (pixels[..., 1] - cy) / fy, k1, k2, p1, p2)
     rays = F.normalize(torch.stack([x, y, torch.ones_like(x)], dim=-1), dim=-1)
     return rays, torch.ones_like(x, dtype=torch.bool)
 
@@ -188,16 +192,7 @@ def mei_project(params, points):
 
 def mei_unproject(params, pixels):
     fx, fy, cx, cy, xi, k1, k2, p1, p2 = params
-    x0 = (pixels[..., 0] - cx) / fx
-    y0 = (pixels[..., 1] - cy) / fy
-    x, y = x0, y0
-    for _ in range(RADTAN_ITERATIONS):  # OpenCV's fixed-point iteration (cv2.omnidir too)
-        r2 = x**2 + y**2
-        radial = 1 + k1 * r2 + k2 * r2**2
-        dx = 2 * p1 * x * y + p2 * (r2 + 2 * x**2)
-        dy = p1 * (r2 + 2 * y**2) + 2 * p2 * x * y
-        x = (x0 - dx) / radial
-        y = (y0 - dy) / radial
+    x, y = _radtan_undistort((pixels[..., 0] - cx) / fx, (pixels[..., 1] - cy) / fy, k1, k2, p1, p2)
     r2 = x**2 + y**2
     s = (xi + torch.sqrt(1 + (1 - xi**2) * r2)) / (1 + r2)  # Mei's unprojection
     rays = torch.stack([s * x, s * y, s - xi], dim=-1)

@@ -19,6 +19,7 @@ import pytest
 import torch
 
 import unicam
+from models_spec import ARIA_SLAM_LEFT
 from unicam import DS, EUCM, UCM, Pinhole, io
 
 yaml = pytest.importorskip("yaml")
@@ -140,24 +141,7 @@ EXAMPLES = {
     ),
     # Project Aria's left SLAM camera (projectaria_tools' mps_sample online_calibration.jsonl)
     "rad_tan_thin_prism_fisheye": (
-        (
-            241.74642944335938,
-            241.74642944335938,
-            320.6287536621094,
-            242.64068603515625,
-            -0.02694184333086,
-            0.103186674416065,
-            -0.072545729577541,
-            0.01231786981225,
-            0.001513113966211,
-            -0.000479895825264,
-            0.001933769090101,
-            0.001900697243399,
-            -0.003100696252658,
-            -0.000324406602885,
-            -0.002613446209579,
-            1.6337084161e-05,
-        ),
+        ARIA_SLAM_LEFT,
         (640, 480),
     ),
     # the panoramic destinations (unicam's own format only)

@@ -23,6 +23,7 @@ import pytest
 import torch
 
 import unicam
+from models_spec import ARIA_SLAM_LEFT
 from unicam import io
 
 cv2 = pytest.importorskip("cv2")
@@ -450,12 +451,6 @@ def test_colmap_written_by_colmap_against_colmap(tmp_path):
 # hand from COLMAP's documented format (doc/format.rst; cameras.bin as COLMAP's
 # WriteCamerasBinary lays it out): fx = fy = f, and cx, cy + 0.5 for COLMAP's pixel centres
 # (Aria's, as unicam's, are at integers: its images span [-0.5, W - 0.5]).
-ARIA_F, ARIA_CX, ARIA_CY = 241.74642944335938, 320.6287536621094, 242.64068603515625
-ARIA_DISTORTION = (
-    *(-0.02694184333086, 0.103186674416065, -0.072545729577541, 0.01231786981225),
-    *(0.001513113966211, -0.000479895825264, 0.001933769090101, 0.001900697243399),
-    *(-0.003100696252658, -0.000324406602885, -0.002613446209579, 1.6337084161e-05),
-)
 ARIA_COLMAP_TXT = (
     "# Camera list with one line of data per camera:\n"
     "#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n"
@@ -475,12 +470,13 @@ def test_colmap_reads_arias_rad_tan_thin_prism_fisheye(tmp_path):
     from a save unchanged."""
     from test_real_world_oracles import colmap_rad_tan_thin_prism_fisheye
 
-    colmap_params = (ARIA_F, ARIA_F, ARIA_CX + 0.5, ARIA_CY + 0.5, *ARIA_DISTORTION)
+    fx, fy, cx, cy, *distortion = ARIA_SLAM_LEFT
+    colmap_params = (fx, fy, cx + 0.5, cy + 0.5, *distortion)
     binary = struct.pack("<Q", 1) + struct.pack("<IiQQ", 3, 11, 640, 480)
     binary += struct.pack("<16d", *colmap_params)
     (tmp_path / "cameras.txt").write_text(ARIA_COLMAP_TXT)
     (tmp_path / "cameras.bin").write_bytes(binary)
-    expected = (ARIA_F, ARIA_F, ARIA_CX, ARIA_CY, *ARIA_DISTORTION)
+    expected = ARIA_SLAM_LEFT
     points = torch.randn(2000, 3, dtype=F64, generator=torch.Generator().manual_seed(3))
     points[:, 2] = points[:, 2].abs() + 0.3
     for name in ("cameras.txt", "cameras.bin"):
