@@ -84,15 +84,25 @@ def test_default_start_is_the_calibrator_and_the_guard_keeps_its_best(sequence, 
         assert json.load(file)["guard"] == report["guard"]
 
 
-def test_the_guard_rates_the_true_camera_best(sequence):
-    """The guard's error is smallest at the truth and grows as the focal length (and with it
-    the mapping error) moves away from it, either way: it sees the drift with no reference."""
+@pytest.fixture(scope="module")
+def found(sequence):
+    """The trainer's geometric start and guard on the sequence (the default: poses fixed)."""
     trainer = load_trainer()
     from selfcalib.geometry import start_from_geometry
 
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
     frames = trainer.load_sequence(sequence, (128, 96), None)
-    found = start_from_geometry(frames, DS)
+    result = start_from_geometry(frames, DS)
+    torch.set_num_threads(threads)
+    return result
+
+
+def test_the_guard_rates_the_true_camera_best(found):
+    """The guard's error is smallest at the truth and grows as the focal length (and with it
+    the mapping error) moves away from it, either way: it sees the drift with no reference."""
     assert found.refused is None and found.guard is not None
+    assert found.guard.poses == "fixed"
     assert float(mapping_error(found.camera, TRUTH)) < 0.3
     errors = {}
     for factor in (0.9, 0.97, 1.0, 1.03, 1.1):
@@ -105,6 +115,46 @@ def test_the_guard_rates_the_true_camera_best(sequence):
         from unicam import UCM
 
         found.guard.error(UCM(70.0, 70.0, 63.5, 47.5, 0.6, size=(128, 96)))
+
+
+def _changed(**changes) -> DS:
+    params = TRUTH.params.clone()
+    names = DS.param_names
+    for name, factor in changes.pop("scale", {}).items():
+        params[names.index(name)] *= factor
+    for name, delta in changes.items():
+        params[names.index(name)] += delta
+    return DS.from_params(params, TRUTH.size)
+
+
+def test_the_guard_ranks_focal_and_shape_errors_as_the_mapping_error_does(found):
+    """Cameras pixels off the truth, some by their focal length, some by their distortion's
+    shape: wherever two mapping errors differ by 1.5 times or more, the guard orders the two
+    cameras the same way. Held at the calibrator's poses, the held-out tracks see a focal error
+    (the rotations between keyframes are the calibrator's); re-solving the poses would absorb
+    it, and that guard rated a focal length 20 % off (7.7 px) better than a shape error of
+    0.85 px here."""
+    cameras = [_changed(scale={"fx": f, "fy": f}) for f in (0.8, 0.9, 1.1, 1.2)] + [
+        _changed(xi=dxi, alpha=dalpha)
+        for dxi, dalpha in ((0.1, 0), (0, 0.05), (0.2, -0.1), (-0.15, 0.05), (0.3, 0))
+    ]
+    mapping = [float(mapping_error(camera, TRUTH)) for camera in cameras]
+    rated = [found.guard.error(camera)[0] for camera in cameras]
+    assert min(mapping) > 0.5 and max(mapping) > 10  # pixels off, as a learned route's are
+    misordered = [
+        (mapping[i], mapping[j], rated[i], rated[j])
+        for i in range(len(cameras))
+        for j in range(len(cameras))
+        if mapping[j] >= 1.5 * mapping[i] and not rated[j] > rated[i]
+    ]
+    assert not misordered, misordered
+
+
+def test_the_guard_checks_its_poses_argument(found):
+    from selfcalib.geometry import Guard
+
+    with pytest.raises(ValueError, match="poses must be 'fixed' or 'solved'"):
+        Guard(found.guard.base, None, None, poses="free")
 
 
 def test_pair_poses_chain_and_mirror():

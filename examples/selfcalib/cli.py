@@ -79,6 +79,14 @@ def arguments(argv=None) -> argparse.Namespace:
         "(auto: on with --init geometry; on with another --init runs the calibrator for it)",
     )
     p.add_argument(
+        "--guard-poses",
+        choices=["fixed", "solved"],
+        default="fixed",
+        help="the guard's re-solve: 'fixed' holds the calibrator's keyframe poses and re-solves "
+        "the held-out points (the poses pin the focal length); 'solved' re-solves the poses "
+        "too (they absorb a focal error, so the guard then ranks by the distortion's shape)",
+    )
+    p.add_argument(
         "--refine-lr-scale",
         type=float,
         default=0.1,

@@ -3,11 +3,13 @@ reprojection error of tracks it did not fit, which needs no reference.
 
 ``start_from_geometry`` tracks a sequence's frames (``unicam.calib.track``), holds every
 ``holdout``-th track out, calibrates from the others (``unicam.calib.calibrate_tracks``) and
-builds a ``Guard`` from the held-out ones. ``Guard.error(camera)`` re-solves the keyframe poses
-and the held-out points with the intrinsics fixed at ``camera`` (a few Levenberg-Marquardt
-iterations from the calibrator's poses) and returns the RMS reprojection error of the held-out
+builds a ``Guard`` from the held-out ones. ``Guard.error(camera)`` re-solves the held-out
+points with the intrinsics fixed at ``camera`` and the keyframe poses held at the calibrator's
+(a few Levenberg-Marquardt iterations) and returns the RMS reprojection error of the held-out
 observations: a camera that drifts along the focal-rotation valley of the photometric loss
-bends rigid geometry, and these tracks see it without any ground truth.
+does not fit the rotations the calibrator measured, and these tracks see it without any
+ground truth. (Re-solving the poses too, ``poses="solved"``, lets them absorb a focal error:
+that guard then ranks cameras pixels off the truth by their distortion's shape alone.)
 """
 
 from __future__ import annotations
@@ -46,6 +48,9 @@ class Guard:
             out (its pose would rest on too few tracks).
         max_start_error: observations farther than this (pixels) from the calibrator's camera
             after the first solve are outliers, left out of every later error.
+        poses: ``"fixed"``: the keyframe poses stay the calibrator's, only the held-out points
+            are re-solved (the default: the poses then pin the focal length, which free poses
+            absorb); ``"solved"``: poses and points re-solved at every camera.
 
     ``error(camera)``: ``(rms px, the re-solved Reconstruction)``; the camera may be at any
     size (it is resized to the tracks' own).
@@ -59,7 +64,11 @@ class Guard:
         iterations: int = 15,
         min_observations: int = 8,
         max_start_error: float = 3.0,
+        poses: str = "fixed",
     ) -> None:
+        if poses not in ("fixed", "solved"):
+            raise ValueError(f"poses must be 'fixed' or 'solved', got {poses!r}")
+        self.poses = poses
         self.size = tuple(reconstruction.size)
         self.model = reconstruction.model
         self.iterations = iterations
@@ -128,12 +137,13 @@ class Guard:
     def _solve(self, params: Tensor, observations: Tensor, iterations: int):
         recon = self.base.clone()
         recon.params = params.detach().to(F64).cpu().clone()
+        fixed = self.poses == "fixed"
         adjust(
             recon,
             observations,
-            frames_free=self.frames_free,
+            frames_free=torch.zeros_like(self.frames_free) if fixed else self.frames_free,
             release="none",
-            gauge=self.gauge,
+            gauge=None if fixed else self.gauge,
             loss="huber",
             scale=1.0,
             iterations=iterations,
@@ -166,13 +176,15 @@ class GeometricStart:
     seconds: float = 0.0
 
 
-def start_from_geometry(sequence, model: type[CameraModel], holdout: int = 5, log=print):
+def start_from_geometry(
+    sequence, model: type[CameraModel], holdout: int = 5, log=print, guard_poses: str = "fixed"
+):
     """Track ``sequence.frames`` (the training resolution), hold every ``holdout``-th track
     out for the guard, calibrate from the rest (never refused for its predicted uncertainty
     alone: that is reported as ``predicted_mapping_error_px``, and a result the calibrator
     flags as unreliable, ``reliable`` False with its ``warnings``, is still the start: in
     every flagged case measured it was closer to the truth than the size guess); a
-    ``GeometricStart``."""
+    ``GeometricStart``. ``guard_poses``: the guard's ``poses`` (``Guard``)."""
     clock = time.perf_counter()
     frames = [frame[0].numpy() for frame in sequence.frames]
     try:
@@ -191,7 +203,9 @@ def start_from_geometry(sequence, model: type[CameraModel], holdout: int = 5, lo
     ] = True
     guard = None
     try:
-        guard = Guard(calibration.reconstruction, tracks.subset(chosen), registered)
+        guard = Guard(
+            calibration.reconstruction, tracks.subset(chosen), registered, poses=guard_poses
+        )
     except CalibrationRefused as refusal:
         log(f"{sequence.name}: no guard ({refusal})")
     camera = calibration.camera.resize(sequence.size)

@@ -450,7 +450,9 @@ def _geometric(args, sequences, world, quiet: bool, use_guard: bool) -> dict:
     if world.main:
         with torch.random.fork_rng(devices=[]):
             for sequence in sequences:
-                found[sequence.name] = start_from_geometry(sequence, model, args.holdout)
+                found[sequence.name] = start_from_geometry(
+                    sequence, model, args.holdout, guard_poses=args.guard_poses
+                )
                 result = found[sequence.name]
                 if quiet:
                     continue
