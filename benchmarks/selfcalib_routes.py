@@ -9,6 +9,8 @@ thread; ``--jobs`` of them side by side) on one synthetic sequence:
   principal point off centre), faster rotation (``--rotation 0.08``), less translation.
 - ``ucm``: UCM (alpha 0.55, fx 75), slower rotation (``--rotation 0.04``), more translation
   (``--translation 0.06``), another seed (another room and trajectory).
+- ``eucmslow``: ``eucm``'s camera and room, slower (``--rotation 0.05 --translation 0.04``):
+  the calibrator reconstructs every keyframe here, where on ``eucm`` it is flagged.
 
 Routes (``--routes``): ``main`` (the trainer's defaults), ``learned`` (``--init size``, the
 guard on to watch it: the camera it keeps is reported beside the last epoch's), and the
@@ -46,10 +48,12 @@ SEQUENCES = {
     "room": ["--model", "ds"],
     "eucm": ["--model", "eucm", "--rotation", "0.08", "--translation", "0.03", "--seed", "1"],
     "ucm": ["--model", "ucm", "--rotation", "0.04", "--translation", "0.06", "--seed", "2"],
+    "eucmslow": ["--model", "eucm", "--rotation", "0.05", "--translation", "0.04", "--seed", "1"],
 }
 CAMERAS = {  # the cameras the rendered sequences are seen through (room: the trainer's own)
     "eucm": ("EUCM", [52.0, 53.0, 65.0, 46.0, 0.62, 1.15]),
     "ucm": ("UCM", [75.0, 74.0, 62.0, 49.5, 0.55]),
+    "eucmslow": ("EUCM", [52.0, 53.0, 65.0, 46.0, 0.62, 1.15]),
 }
 ROUTES = {
     "main": [],

@@ -253,7 +253,7 @@ def _writer_forms(format: str) -> dict[str, list[_Form]]:
     return forms
 
 
-def _choose(reader: _Reader, forms: list[_Form], values: dict[str, float], where: str) -> _Form:
+def _choose(forms: list[_Form], values: dict[str, float]) -> _Form:
     """The first claimant of a key whose fixed values the file's values have."""
     for form in forms:
         if form.holds(values):
@@ -265,7 +265,7 @@ def _decode(
     reader: _Reader, forms: list[_Form], values: dict[str, float], where: str, size: Any
 ) -> _Parsed:
     """A camera from the file's values of one key's layout (keyed by ``forms[0]``'s names)."""
-    form = _choose(reader, forms, values, where)
+    form = _choose(forms, values)
     try:
         values = form.to_unicam(values)
     except ValueError as error:
@@ -475,7 +475,7 @@ def _read_form(
             )
         )
     size = reader.size(reader.require(entry, "resolution", where), at("resolution"))
-    form = _choose(reader, forms, values, at("distortion_model"))
+    form = _choose(forms, values)
     try:
         values = form.to_unicam(values)
     except ValueError as error:

@@ -65,7 +65,7 @@ def _read_basalt(reader: _Reader, document: dict) -> tuple[list[_Parsed], Metada
                 f"{where}.camera_type",
                 f"camera_type {camera_type!r} is {known}; unicam reads {names}",
             )
-        model = _choose(reader, forms, {}, f"{where}.camera_type").model
+        model = _choose(forms, {}).model
         context = f"camera_type {camera_type!r}"
         values = reader.named(
             reader.require(entry, "intrinsics", where),

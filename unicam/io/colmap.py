@@ -111,7 +111,7 @@ def _camera(
     values = {}
     for index, (name, number) in enumerate(zip(names, numbers, strict=True)):
         values[name] = reader.number(number, f"{where}.params[{index}]")
-    form = _choose(reader, forms, values, f"{where}.model")
+    form = _choose(forms, values)
     try:
         values = form.to_unicam(values)
     except ValueError as error:
