@@ -154,8 +154,8 @@ class Guard:
 
     def error(self, camera: CameraModel) -> tuple[float, Reconstruction]:
         """The held-out tracks' RMS reprojection error (pixels at the tracks' size) under
-        ``camera``'s intrinsics, poses and points re-solved; a point the camera cannot see
-        counts 1000 px."""
+        ``camera``'s intrinsics, the points re-solved (the keyframe poses too with
+        ``poses="solved"``); a point the camera cannot see counts 1000 px."""
         if not isinstance(camera, self.model):
             raise TypeError(f"the guard holds a {self.model.name} camera, got {camera.name}")
         if tuple(camera.size) != self.size:
