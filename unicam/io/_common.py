@@ -475,12 +475,7 @@ def _read_form(
             )
         )
     size = reader.size(reader.require(entry, "resolution", where), at("resolution"))
-    form = _choose(forms, values)
-    try:
-        values = form.to_unicam(values)
-    except ValueError as error:
-        raise reader.error(at("intrinsics"), str(error)) from None
-    return _Parsed(form.model, values, size, at("intrinsics"))
+    return _decode(reader, forms, values, at("intrinsics"), size)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -20,7 +20,7 @@ from ..base import CameraModel
 from ._common import (
     Format,
     Metadata,
-    _choose,
+    _decode,
     _encode,
     _Parsed,
     _Reader,
@@ -111,18 +111,14 @@ def _camera(
     values = {}
     for index, (name, number) in enumerate(zip(names, numbers, strict=True)):
         values[name] = reader.number(number, f"{where}.params[{index}]")
-    form = _choose(forms, values)
-    try:
-        values = form.to_unicam(values)
-    except ValueError as error:
-        raise reader.error(f"{where}.params", str(error)) from None
-    values["cx"] -= _CENTRE
-    values["cy"] -= _CENTRE
+    parsed = _decode(reader, forms, values, f"{where}.params", (width, height))
+    parsed.values["cx"] -= _CENTRE
+    parsed.values["cy"] -= _CENTRE
     if width <= 0 or height <= 0:
         raise reader.error(
             f"{where}.size", f"expected a positive width and height, got {width} x {height}"
         )
-    return _Parsed(form.model, values, (width, height), f"{where}.params")
+    return parsed
 
 
 def _read_text(reader: _Reader, text: str) -> tuple[list[_Parsed], Metadata]:
