@@ -53,8 +53,8 @@ SEQUENCES = {
 CAMERAS = {  # the cameras the rendered sequences are seen through (room: the trainer's own)
     "eucm": ("EUCM", [52.0, 53.0, 65.0, 46.0, 0.62, 1.15]),
     "ucm": ("UCM", [75.0, 74.0, 62.0, 49.5, 0.55]),
-    "eucmslow": ("EUCM", [52.0, 53.0, 65.0, 46.0, 0.62, 1.15]),
 }
+CAMERAS["eucmslow"] = CAMERAS["eucm"]  # the same camera, slower motion
 ROUTES = {
     "main": [],
     "learned": ["--init", "size", "--guard", "on"],

@@ -92,10 +92,11 @@ def found(sequence):
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
-    frames = trainer.load_sequence(sequence, (128, 96), None)
-    result = start_from_geometry(frames, DS)
-    torch.set_num_threads(threads)
-    return result
+    try:
+        frames = trainer.load_sequence(sequence, (128, 96), None)
+        return start_from_geometry(frames, DS)
+    finally:
+        torch.set_num_threads(threads)
 
 
 def test_the_guard_rates_the_true_camera_best(found):
