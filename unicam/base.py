@@ -31,6 +31,7 @@ from .numerics import (
     power_of_two_scale,
     pull_in,
     safe_divide,
+    scale_extreme_planes,
     scale_planes,
     scale_points,
 )
@@ -725,6 +726,8 @@ class CameraModel:
         params, (x, y, z), out_dtype = self._prepare_planes((x, y, z), "x, y, z", "points")
         if self.whole_range:
             return self._planes_projected(params, x, y, z, out_dtype)
+        if torch.compiler.is_compiling():
+            return self._planes_projected(params, *scale_extreme_planes(x, y, z), out_dtype)
         if fastpath.always_scale(x):
             x, y, z = scale_planes(x, y, z)
             return self._planes_projected(params, x, y, z, out_dtype)
@@ -800,6 +803,10 @@ class CameraModel:
         core = type(self)._project_points
         if self.whole_range:
             return evaluate(core, points, params, out_dtype)
+        if torch.compiler.is_compiling():
+            # scaled where needed, point by point: fused into the projection's loop, the
+            # choice leaves an ordinary point's arithmetic free of its scale
+            return type(self)._project_points(points, params, out_dtype, extreme_scaled=True)
         if fastpath.always_scale(points):
             return evaluate(core, scale_points(points), params, out_dtype)
         pixels, valid = evaluate(core, points, params, out_dtype)
@@ -808,9 +815,18 @@ class CameraModel:
         return pixels, valid
 
     @classmethod
-    def _project_points(cls, points: Tensor, params: Tensor, out_dtype: torch.dtype, out=None):
+    def _project_points(
+        cls,
+        points: Tensor,
+        params: Tensor,
+        out_dtype: torch.dtype,
+        out=None,
+        extreme_scaled: bool = False,
+    ):
         fx, fy, cx, cy, *extra = params.unbind(-1)
         x, y, z = fastpath.columns(points)
+        if extreme_scaled:
+            x, y, z = scale_extreme_planes(x, y, z)
         mx, my, valid = cls._project(tuple(extra), x, y, z)
         pixels = pixels_from(mx, my, (fx, fy), (cx, cy), out_dtype, out)
         # A mask that depends on the points alone (the pinhole's) still gets the full shape.

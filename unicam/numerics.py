@@ -34,6 +34,7 @@ __all__ = [
     "pull_in",
     "safe_divide",
     "safe_reciprocal",
+    "scale_extreme_planes",
     "scale_planes",
     "scale_points",
     "sum_of_squares",
@@ -156,7 +157,24 @@ def far_squared(dtype: torch.dtype) -> float:
     return (8 * far_radius(dtype)) ** 2
 
 
+# per dtype: the integer type of its bits, the mantissa's width, the largest biased exponent
+# of a normal number plus one (254 in float32: 2^127 is the largest normal power of two)
 _BITS = {torch.float32: (torch.int32, 23, 254), torch.float64: (torch.int64, 52, 2046)}
+
+
+def _exponent_field(values: Tensor) -> Tensor:
+    """The biased exponent of ``|values|`` in place in its bits (sign and mantissa cleared),
+    as integers: ordered as the magnitudes' binades, and compared, maxed and clamped by
+    integer instructions, which carry none of the NaN checks of a float ``maximum``."""
+    integer, shift, top = _BITS[values.dtype]
+    return values.detach().view(integer) & ((top + 1) << shift)
+
+
+def _scale_of_field(field: Tensor, dtype: torch.dtype) -> Tensor:
+    """``power_of_two_scale`` of a magnitude given by its ``_exponent_field``."""
+    _, shift, top = _BITS[dtype]
+    clamped = field.clamp(1 << shift, (top - 1) << shift)
+    return ((top << shift) - clamped).view(dtype)
 
 
 def power_of_two_scale(largest: Tensor) -> Tensor:
@@ -169,9 +187,7 @@ def power_of_two_scale(largest: Tensor) -> Tensor:
         >>> power_of_two_scale(torch.tensor([3.0, 1e30, 3e38, 0.0]))
         tensor([5.0000e-01, 1.5777e-30, 1.1755e-38, 8.5071e+37])
     """
-    integer, shift, top = _BITS[largest.dtype]
-    biased = (largest.view(integer) >> shift).clamp(1, top - 1)
-    return (torch.full_like(biased, top) - biased).bitwise_left_shift_(shift).view(largest.dtype)
+    return _scale_of_field(_exponent_field(largest), largest.dtype)
 
 
 class _Scale(torch.autograd.Function):
@@ -239,6 +255,42 @@ def scale_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tenso
     scale = power_of_two_scale(largest)
     apply = _function(_Scale, _ScaleForward).apply
     return apply(x, scale), apply(y, scale), apply(z, scale)
+
+
+def _ordinary_fields(dtype: torch.dtype) -> tuple[int, int]:
+    """``ordinary_range(dtype)`` as ``_exponent_field`` values: a magnitude ``m`` lies in
+    ``[low, high)`` exactly when its field lies in ``[first, stop)``."""
+    _, shift, top = _BITS[dtype]
+    bias = top // 2
+    low, high = ordinary_range(dtype)
+    # frexp's exponent is one above the binade's: 2^k = 0.5 * 2^(k + 1)
+    return tuple((bias + math.frexp(bound)[1] - 1) << shift for bound in (low, high))
+
+
+def scale_extreme_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """``scale_planes`` for the points that need it: a point whose largest ``|coordinate|``
+    lies outside ``ordinary_range`` is scaled, every other one passes through unchanged.
+
+    A model computes an ordinary point and its power-of-two copy alike, to the last bit (the
+    scaling is exact and every operation of a projection commutes with it), so the pixels,
+    masks and gradients are those of ``scale_planes``. What changes is the machine code: in
+    compiled scalar loops the choice becomes a branch the processor predicts, and an ordinary
+    point's arithmetic no longer waits for its scale (under torch.compile on the CPU a UCM
+    projection ran 1.8 times faster this way; benchmarks/run.py).
+
+    Example:
+        >>> scale_extreme_planes(torch.tensor([1e30, 3.0]), torch.tensor([0.0, 0.5]),
+        ...                      torch.tensor([-1e30, 1.0]))
+        (tensor([1.5777, 3.0000]), tensor([0.0000, 0.5000]), tensor([-1.5777,  1.0000]))
+    """
+    fields = [_exponent_field(plane) for plane in (x, y, z)]
+    # integer maxima: the exponent of the largest magnitude, without a float max's NaN test
+    field = torch.maximum(torch.maximum(fields[0], fields[1]), fields[2])
+    first, stop = _ordinary_fields(x.dtype)
+    ordinary = (field >= first) & (field < stop)
+    scale = _scale_of_field(field, x.dtype)
+    apply = _function(_Scale, _ScaleForward).apply
+    return tuple(torch.where(ordinary, plane, apply(plane, scale)) for plane in (x, y, z))
 
 
 class _Quotients(torch.autograd.Function):

@@ -28,8 +28,10 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     # the mask on detached values: it needs no autograd graph
     zd, dd = z.detach(), d.detach()
     complement = 1 - alpha
-    high = torch.maximum(alpha, complement).detach()
-    low = torch.minimum(alpha, complement).detach()
+    # max and min by a select: compiled per point, a float maximum also tests for NaN
+    above = alpha > 0.5
+    high = torch.where(above, alpha, complement).detach()
+    low = torch.where(above, complement, alpha).detach()
     left, scratch = high * zd, low * dd
     left += scratch
     same = scratch.shape == dd.shape
