@@ -193,6 +193,26 @@ MUTATIONS: list[Mutation] = [
         first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
     ),
     M(
+        "compiled-scaling-no-upper-bound",
+        "unicam/numerics.py",
+        "ordinary = (field >= first) & (field < stop)",
+        "ordinary = field >= first",
+        "compiled projection leaves huge points unscaled: their squares overflow, pixels lost",
+        tests=(
+            "tests/test_compile.py::test_compiled_points_of_any_size_project_like_a_rescaled_copy",
+        ),
+    ),
+    M(
+        "compiled-scaling-field-of-x-alone",
+        "unicam/numerics.py",
+        "field = torch.maximum(torch.maximum(fields[0], fields[1]), fields[2])",
+        "field = fields[0]",
+        "compiled projection takes a point's exponent from x alone: (0, 0, 1e30) goes unscaled",
+        tests=(
+            "tests/test_compile.py::test_compiled_points_of_any_size_project_like_a_rescaled_copy",
+        ),
+    ),
+    M(
         "pinhole-mask-no-epsilon",
         "unicam/numerics.py",
         "valid = along > squared.mul_(epsilon(x.dtype) ** 2)",
@@ -203,7 +223,7 @@ MUTATIONS: list[Mutation] = [
     M(
         "ucm-mask-is-denominator",
         "unicam/models/ucm.py",
-        "high = torch.maximum(alpha, complement).detach()",
+        "high = torch.where(above, alpha, complement).detach()",
         "high = alpha.detach()",
         "unified projection mask alpha (z + d) > 0 below alpha = 0.5 (too wide: all but straight back)",
         first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
@@ -211,7 +231,7 @@ MUTATIONS: list[Mutation] = [
     M(
         "ucm-mask-low-as-alpha",
         "unicam/models/ucm.py",
-        "low = torch.minimum(alpha, complement).detach()",
+        "low = torch.where(above, complement, alpha).detach()",
         "low = complement.detach()",
         "unified projection mask (1 - alpha)(z + d) > 0 below alpha = 0.5 (too wide)",
         first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),

@@ -217,3 +217,49 @@ def broadcast_margin(
         else:
             out[rows] = unproject_margin(name, row.tolist(), flat_inputs[rows], dtype)
     return out.reshape(shape)
+
+
+def in_front_directions(model, reference, dtype):
+    """Unit directions well inside the projection domain (the margin above 0.1)."""
+    g = torch.Generator().manual_seed(0)
+    directions = torch.randn(24, 3, dtype=torch.float64, generator=g)
+    directions[:, 2] = directions[:, 2].abs() + 1.0
+    # and on the axes, where the largest coordinate is one alone: a point's scale must come
+    # from its largest coordinate, not from x or y
+    axes = torch.tensor([[0.0, 0.0, 1.0], [0.0, 0.3, 1.0], [0.3, 0.0, 1.0], [1e-3, 0.0, 1.0]])
+    directions = torch.cat((directions, axes.double()))
+    margin = broadcast_margin("project", model.name, torch.tensor(reference), directions, dtype)
+    return directions[margin > 0.1].to(dtype)
+
+
+def times_power_of_two(values, exponents):
+    """``values * 2^exponents`` in float64, exactly (two steps: one power may overflow)."""
+    half = torch.div(exponents, 2, rounding_mode="floor")
+    one = torch.ones(exponents.shape, dtype=torch.float64)
+    return values * torch.ldexp(one, half) * torch.ldexp(one, exponents - half)
+
+
+def points_of_every_binade(model, reference, dtype):
+    """In-front points ``(N, 3)`` scaled by every power of two the dtype holds, from the
+    largest finite down to subnormal (of float64 every 7th binade, and the ends and the middle
+    in full), their ``copies`` scaled so that the largest coordinate lies in [0.5, 1), and the
+    power ``exponent`` ``(N, 1)`` taken off: ``points = copies * 2^exponent`` exactly."""
+    directions = in_front_directions(model, reference, dtype)
+    info = torch.finfo(dtype)
+    top, bottom = math.frexp(info.max)[1] - 1, math.frexp(info.tiny)[1] - 1 - info.bits // 4
+    step = 1 if dtype == torch.float32 else 7
+    exponents = torch.cat(
+        (
+            torch.arange(bottom, top + 1, step),
+            torch.arange(bottom, bottom + 40),
+            torch.arange(top - 40, top + 1),
+            torch.arange(-40, 41),
+        )
+    ).unique()
+    points = times_power_of_two(directions[:, None].double(), exponents[:, None]).to(dtype)
+    points = points.reshape(-1, 3)
+    points = points[torch.isfinite(points).all(-1)]  # the largest binade may overflow
+    # exact, in float64: the copies are of the rounded points
+    _, exponent = torch.frexp(points.double().abs().amax(-1, keepdim=True))
+    copies = times_power_of_two(points.double(), -exponent).to(dtype)
+    return points, copies, exponent

@@ -16,7 +16,7 @@ import re
 import pytest
 import torch
 
-from domains import project_margin, unproject_margin
+from domains import points_of_every_binade, project_margin, times_power_of_two, unproject_margin
 from models_spec import SPECS
 from tolerances import assert_masks_agree, assert_within, eps, pixel_tolerance, rounding
 from trainer_module import load_trainer
@@ -146,6 +146,50 @@ def test_compiled_gradients_match_eager(model, reference, size):
         assert torch.isfinite(got).all()
         scale = expected.abs().amax()
         assert_within(got, expected, 1000 * eps(F32) * scale, f"{model.name} d/d{what}")
+
+
+@pytest.mark.parametrize(("model", "reference", "size"), MODELS, ids=IDS)
+def test_compiled_points_of_any_size_project_like_a_rescaled_copy(model, reference, size):
+    """Compiled code rescales only the points outside the ordinary range, point by point
+    (``scale_extreme_planes``); every other point passes through unscaled. In-front points of
+    every binade of float32, from subnormal to the largest, in one tensor, interleaved and as
+    planes: every one valid and projected to the pixel of its copy scaled into [0.5, 1) by the
+    same compiled code, to the last bit (the copies take the unscaled path, the extreme points the scaled one, in the
+    same kernel). The gradient, traced by AOT autograd, is the copy's times the scale."""
+    torch._dynamo.reset()
+    camera = model(*reference, size=size)
+    points, copies, exponent = points_of_every_binade(model, reference, F32)
+    both = torch.cat((points, copies))
+
+    def project(points):
+        return model.from_params(camera.params, check=False).project(points)
+
+    def project_planes(x, y, z):
+        return model.from_params(camera.params, check=False).project_planes(x, y, z)
+
+    pixels, valid = torch.compile(project, fullgraph=True, backend=backend(model))(both)
+    u, v, planar_valid = torch.compile(project_planes, fullgraph=True, backend=backend(model))(
+        *both.T.contiguous()
+    )
+    assert valid.all() and planar_valid.all(), f"{int((~valid).sum())} points called invalid"
+    # each layout against itself: the vectorised planar kernel rounds differently (FOV's atan)
+    for projected in (pixels, torch.stack((u, v), -1)):
+        got, expected = projected[: len(points)], projected[len(points) :]
+        torch.testing.assert_close(got, expected, rtol=0, atol=0)
+
+    compiled = torch.compile(lambda p: project(p)[0].sum(), fullgraph=True, backend="aot_eager")
+    grads = []
+    for inputs in (points, copies):
+        leaf = inputs.clone().requires_grad_(True)
+        compiled(leaf).backward()
+        grads.append(leaf.grad.double())
+    exact = times_power_of_two(grads[1], -exponent)
+    info = torch.finfo(F32)
+    assert torch.isfinite(grads[0]).all()
+    saturated = exact.abs() > info.max
+    normal = ~saturated & (exact.abs() >= info.tiny)  # subnormal gradients keep fewer bits
+    torch.testing.assert_close(grads[0][normal], exact[normal], rtol=4 * info.eps, atol=0)
+    assert (grads[0][saturated].abs() == info.max).all(), "gradients past the range saturate"
 
 
 @pytest.mark.parametrize(("model", "reference", "size"), MODELS, ids=IDS)

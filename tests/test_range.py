@@ -6,14 +6,12 @@ precision computed in float32."""
 
 from __future__ import annotations
 
-import math
-
 import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from domains import broadcast_margin
+from domains import broadcast_margin, points_of_every_binade, times_power_of_two
 from models_spec import SPECS, linear_params
 from tolerances import assert_masks_agree, assert_within, pixel_tolerance
 from unicam import Cylindrical, Equirectangular
@@ -129,22 +127,6 @@ def test_every_finite_pixel_unprojects_to_finite_rays_and_gradients(
         assert_masks_agree(valid, margin > 0, margin, 64, compute, f"{model.name} mask")
 
 
-def in_front_directions(model, reference, dtype):
-    """Unit directions well inside the projection domain (the margin above 0.1)."""
-    g = torch.Generator().manual_seed(0)
-    directions = torch.randn(24, 3, dtype=torch.float64, generator=g)
-    directions[:, 2] = directions[:, 2].abs() + 1.0
-    margin = broadcast_margin("project", model.name, torch.tensor(reference), directions, dtype)
-    return directions[margin > 0.1].to(dtype)
-
-
-def times_power_of_two(values, exponents):
-    """``values * 2^exponents`` in float64, exactly (two steps: one power may overflow)."""
-    half = torch.div(exponents, 2, rounding_mode="floor")
-    one = torch.ones(exponents.shape, dtype=torch.float64)
-    return values * torch.ldexp(one, half) * torch.ldexp(one, exponents - half)
-
-
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64], ids=["f32", "f64"])
 @pytest.mark.parametrize(("model", "reference"), MODELS, ids=IDS)
 def test_points_of_any_size_project_like_a_rescaled_copy(model, reference, dtype):
@@ -154,26 +136,8 @@ def test_points_of_any_size_project_like_a_rescaled_copy(model, reference, dtype
     two is exact and each operation of a projection commutes with it, a square root with an
     even power)."""
     camera = model(*reference, dtype=dtype)
-    directions = in_front_directions(model, reference, dtype)
     info = torch.finfo(dtype)
-    top, bottom = math.frexp(info.max)[1] - 1, math.frexp(info.tiny)[1] - 1 - info.bits // 4
-    # every binade of float32; of float64 every 7th, and the ends and the middle in full
-    step = 1 if dtype == torch.float32 else 7
-    exponents = torch.cat(
-        (
-            torch.arange(bottom, top + 1, step),
-            torch.arange(bottom, bottom + 40),
-            torch.arange(top - 40, top + 1),
-            torch.arange(-40, 41),
-        )
-    ).unique()
-    points = times_power_of_two(directions[:, None].double(), exponents[:, None]).to(dtype)
-    points = points.reshape(-1, 3)
-    points = points[torch.isfinite(points).all(-1)]  # the largest binade may overflow
-    # the copy: each point scaled by the power of two that brings its largest coordinate to
-    # [0.5, 1) (exact, in float64: the copies are of the rounded points)
-    _, exponent = torch.frexp(points.double().abs().amax(-1, keepdim=True))
-    copies = times_power_of_two(points.double(), -exponent).to(dtype)
+    points, copies, exponent = points_of_every_binade(model, reference, dtype)
     pixels, valid = camera.project(points)
     expected, expected_valid = camera.project(copies)
     assert expected_valid.all(), "the copies lie inside the domain"
