@@ -260,14 +260,11 @@ def scale_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tenso
 def _ordinary_fields(dtype: torch.dtype) -> tuple[int, int]:
     """``ordinary_range(dtype)`` as ``_exponent_field`` values: a magnitude ``m`` lies in
     ``[low, high)`` exactly when its field lies in ``[first, stop)``."""
-    return tuple(_field_of(bound, dtype) for bound in ordinary_range(dtype))
-
-
-def _field_of(value: float, dtype: torch.dtype) -> int:
-    """``_exponent_field`` of a positive normal ``value`` of ``dtype``, in plain Python."""
     _, shift, top = _BITS[dtype]
+    bias = top // 2
+    low, high = ordinary_range(dtype)
     # frexp's exponent is one above the binade's: 2^k = 0.5 * 2^(k + 1)
-    return (top // 2 + math.frexp(value)[1] - 1) << shift
+    return tuple((bias + math.frexp(bound)[1] - 1) << shift for bound in (low, high))
 
 
 def scale_extreme_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -390,17 +387,11 @@ def pull_in(mx: Tensor, my: Tensor) -> tuple[Tensor, Tensor]:
     ``[R, 2 R)`` (``R = far_radius``) where it is longer; inf (a pixel offset past the float
     range over a focal length below 1) counts as the largest finite value."""
     big = torch.finfo(mx.dtype).max
+    mx, my = mx.clamp(-big, big), my.clamp(-big, big)
+    largest = torch.maximum(mx.detach().abs(), my.detach().abs())
     radius = far_radius(mx.dtype)
-    far = (mx.detach().abs() > radius) | (my.detach().abs() > radius)
-    # the largest magnitude's exponent by integer maxima (inf counts as the top binade); at
-    # least R's, so that the factor of a near pixel, which the select drops, is finite (its
-    # zero gradient times an infinite factor would be NaN)
-    field = torch.maximum(_exponent_field(mx), _exponent_field(my))
-    field = field.clamp_(min=_field_of(radius, mx.dtype))
-    factor = _scale_of_field(field, mx.dtype) * radius
-    # a near pixel passes through untouched, not multiplied by 1: compiled, the select is a
-    # predicted branch and the ray's arithmetic does not wait for the factor
-    return tuple(torch.where(far, m.clamp(-big, big) * factor, m) for m in (mx, my))
+    factor = torch.where(largest > radius, power_of_two_scale(largest) * radius, 1.0)
+    return mx * factor, my * factor
 
 
 def tiny(dtype: torch.dtype) -> float:
