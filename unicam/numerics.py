@@ -116,8 +116,10 @@ def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
 # its coordinates neither overflow nor underflow; the projection of the scaled point is the
 # projection of the point, computed without losing a bit. Eager code on the CPU does so only
 # where it is needed (the models mark a point whose computation left the range invalid, so the
-# check costs one pass over the mask when every point is valid); compiled code, torch.func and
-# other devices, which cannot branch on data without a graph break or a host sync, always do.
+# check costs one pass over the mask when every point is valid); torch.func and other devices,
+# which cannot branch on data without a graph break or a host sync, always do; compiled code
+# selects, point by point, the scaled copy of the points outside the ordinary range
+# (``scale_extreme_planes``), which its scalar loops turn into a branch the processor predicts.
 # Pixels have no such symmetry, but a ray converges as its pixel moves off to infinity: far
 # pixels are pulled in along their direction to a radius past which the ray does not change
 # in the dtype's precision (for the models that say so, ``far_rays_converge``).
