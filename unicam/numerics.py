@@ -165,9 +165,9 @@ _BITS = {torch.float32: (torch.int32, 23, 254), torch.float64: (torch.int64, 52,
 
 
 def _exponent_field(values: Tensor) -> Tensor:
-    """The biased exponent of ``|values|`` in place in its bits (sign and mantissa cleared),
-    as integers: ordered as the magnitudes' binades, and compared, maxed and clamped by
-    integer instructions, which carry none of the NaN checks of a float ``maximum``."""
+    """The biased exponent of ``|values|``, left where it sits in the bits (sign and mantissa
+    cleared), as integers: ordered as the magnitudes' binades, and compared, maxed and clamped
+    by integer instructions, which carry none of the NaN checks of a float ``maximum``."""
     integer, shift, top = _BITS[values.dtype]
     return values.detach().view(integer) & ((top + 1) << shift)
 
@@ -278,7 +278,13 @@ def scale_extreme_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tenso
     masks and gradients are those of ``scale_planes``. What changes is the machine code: in
     compiled scalar loops the choice becomes a branch the processor predicts, and an ordinary
     point's arithmetic no longer waits for its scale (under torch.compile on the CPU a UCM
-    projection ran 1.8 times faster this way; benchmarks/run.py).
+    projection ran 1.8 times faster this way; docs/benchmarks.md, stop 27).
+
+    Args:
+        x, y, z: the points' coordinates, float32 or float64 planes of one shape ``(*S)``.
+
+    Returns:
+        ``(x, y, z)``, each ``(*S)``: the extreme points scaled, the others as they were.
 
     Example:
         >>> scale_extreme_planes(torch.tensor([1e30, 3.0]), torch.tensor([0.0, 0.5]),
