@@ -263,3 +263,17 @@ def points_of_every_binade(model, reference, dtype):
     _, exponent = torch.frexp(points.double().abs().amax(-1, keepdim=True))
     copies = times_power_of_two(points.double(), -exponent).to(dtype)
     return points, copies, exponent
+
+
+def assert_gradient_of_copies(grad, copy_grad, exponent, dtype):
+    """The gradient of ``points`` against that of their ``copies`` (``points_of_every_binade``):
+    finite, the copy's times the copy's scale ``2^-exponent`` to four roundings where that is a
+    normal number, and saturated at the dtype's largest finite value where it overflows."""
+    info = torch.finfo(dtype)
+    exact = times_power_of_two(copy_grad.double(), -exponent)
+    got = grad.double()
+    assert torch.isfinite(got).all()
+    saturated = exact.abs() > info.max
+    normal = ~saturated & (exact.abs() >= info.tiny)  # subnormal gradients keep fewer bits
+    torch.testing.assert_close(got[normal], exact[normal], rtol=4 * info.eps, atol=0)
+    assert (got[saturated].abs() == info.max).all(), "gradients past the range saturate"

@@ -16,7 +16,12 @@ import re
 import pytest
 import torch
 
-from domains import points_of_every_binade, project_margin, times_power_of_two, unproject_margin
+from domains import (
+    assert_gradient_of_copies,
+    points_of_every_binade,
+    project_margin,
+    unproject_margin,
+)
 from models_spec import SPECS
 from tolerances import assert_masks_agree, assert_within, eps, pixel_tolerance, rounding
 from trainer_module import load_trainer
@@ -154,8 +159,9 @@ def test_compiled_points_of_any_size_project_like_a_rescaled_copy(model, referen
     (``scale_extreme_planes``); every other point passes through unscaled. In-front points of
     every binade of float32, from subnormal to the largest, in one tensor, interleaved and as
     planes: every one valid and projected to the pixel of its copy scaled into [0.5, 1) by the
-    same compiled code, to the last bit (the copies take the unscaled path, the extreme points the scaled one, in the
-    same kernel). The gradient, traced by AOT autograd, is the copy's times the scale."""
+    same compiled code, to the last bit (the copies take the unscaled path, the extreme points
+    the scaled one, in the same kernel). The gradient, traced by AOT autograd, is the copy's
+    times the scale."""
     torch._dynamo.reset()
     camera = model(*reference, size=size)
     points, copies, exponent = points_of_every_binade(model, reference, F32)
@@ -182,14 +188,8 @@ def test_compiled_points_of_any_size_project_like_a_rescaled_copy(model, referen
     for inputs in (points, copies):
         leaf = inputs.clone().requires_grad_(True)
         compiled(leaf).backward()
-        grads.append(leaf.grad.double())
-    exact = times_power_of_two(grads[1], -exponent)
-    info = torch.finfo(F32)
-    assert torch.isfinite(grads[0]).all()
-    saturated = exact.abs() > info.max
-    normal = ~saturated & (exact.abs() >= info.tiny)  # subnormal gradients keep fewer bits
-    torch.testing.assert_close(grads[0][normal], exact[normal], rtol=4 * info.eps, atol=0)
-    assert (grads[0][saturated].abs() == info.max).all(), "gradients past the range saturate"
+        grads.append(leaf.grad)
+    assert_gradient_of_copies(*grads, exponent, F32)
 
 
 @pytest.mark.parametrize(("model", "reference", "size"), MODELS, ids=IDS)

@@ -11,7 +11,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from domains import broadcast_margin, points_of_every_binade, times_power_of_two
+from domains import assert_gradient_of_copies, broadcast_margin, points_of_every_binade
 from models_spec import SPECS, linear_params
 from tolerances import assert_masks_agree, assert_within, pixel_tolerance
 from unicam import Cylindrical, Equirectangular
@@ -136,7 +136,6 @@ def test_points_of_any_size_project_like_a_rescaled_copy(model, reference, dtype
     two is exact and each operation of a projection commutes with it, a square root with an
     even power)."""
     camera = model(*reference, dtype=dtype)
-    info = torch.finfo(dtype)
     points, copies, exponent = points_of_every_binade(model, reference, dtype)
     pixels, valid = camera.project(points)
     expected, expected_valid = camera.project(copies)
@@ -148,13 +147,7 @@ def test_points_of_any_size_project_like_a_rescaled_copy(model, reference, dtype
     copies.requires_grad_(True)
     camera.project(points)[0].sum().backward()
     camera.project(copies)[0].sum().backward()
-    exact = times_power_of_two(copies.grad.double(), -exponent)
-    assert finite(points.grad)
-    got = points.grad.double()
-    saturated = exact.abs() > info.max
-    normal = ~saturated & (exact.abs() >= info.tiny)  # subnormal gradients keep fewer bits
-    torch.testing.assert_close(got[normal], exact[normal], rtol=4 * info.eps, atol=0)
-    assert (got[saturated].abs() == info.max).all(), "gradients past the range saturate"
+    assert_gradient_of_copies(points.grad, copies.grad, exponent, dtype)
 
 
 @pytest.mark.parametrize("dtype", [torch.float32, torch.float64, torch.bfloat16, torch.float16])

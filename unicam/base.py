@@ -806,7 +806,7 @@ class CameraModel:
         if torch.compiler.is_compiling():
             # scaled where needed, point by point: fused into the projection's loop, the
             # choice leaves an ordinary point's arithmetic free of its scale
-            return type(self)._project_points(points, params, out_dtype, extreme_scaled=True)
+            return core(points, params, out_dtype, extreme_scaled=True)
         if fastpath.always_scale(points):
             return evaluate(core, scale_points(points), params, out_dtype)
         pixels, valid = evaluate(core, points, params, out_dtype)
