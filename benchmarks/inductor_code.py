@@ -3,6 +3,7 @@
     python benchmarks/inductor_code.py                 # Pinhole, UCM, EUCM, DS; N = 1e6
     python benchmarks/inductor_code.py --models ucm --n 1e7 --threads 1
     python benchmarks/inductor_code.py --models pinhole --ops project --stores --n 1e5
+    python benchmarks/inductor_code.py --models pinhole,ucm,ds --ops '' --stores  # stores only
 
 For each model and operation (project, unproject) it compiles, with ``dynamic=True`` as
 benchmarks/run.py does, the naive formula (benchmarks/naive.py), unicam's interleaved call and
@@ -12,7 +13,9 @@ prints per contender: the C++ kernels inductor generated, whether their loops us
 common-subexpression elimination (a rough count of the operations a point costs), what the
 tiling heuristic counted before CSE (operations, non-contiguous loads) and the throughput, the
 contenders timed in turns in one process, best of the rounds. ``--stores`` adds what a
-vectorised kernel pays for each output dtype (a bool mask against bytes and floats).
+vectorised kernel pays for each output dtype (a bool mask against bytes, int32 and floats), for
+loading a bool mask, and, per model, for the vectorised calls' mask returned, returned through
+an op inductor cannot fuse, and consumed in the graph (docs/benchmarks.md, stop 28).
 """
 
 from __future__ import annotations
@@ -83,36 +86,102 @@ def contenders(name: str, op: str, n: int, scaled: bool = False):
     }
 
 
-def store_costs(n: int, rounds: int) -> None:
+@torch.library.custom_op("unicam_benchmarks::opaque_bool", mutates_args=())
+def _opaque_bool(mask: torch.Tensor) -> torch.Tensor:
+    """``mask != 0`` in one ATen pass, which inductor cannot see into (a fallback kernel): the
+    compiled kernel writes the mask as int32 and this call turns it into bool."""
+    return mask != 0
+
+
+@_opaque_bool.register_fake
+def _(mask):
+    return torch.empty_like(mask, dtype=torch.bool)
+
+
+def _mask_variants(name: str, n: int) -> dict:
+    """What the bool mask costs a whole call, and what routing it around the vectorised bool
+    store would cost where the mask is consumed in the same graph instead of returned:
+    ``(label, function, inputs)`` for the planar projection and the interleaved unprojection
+    of ``name``, each as is, with the mask leaving through ``_opaque_bool``, and each
+    consumed by a ``where`` in the graph (what a masked loss does)."""
+    model, params, _ = run.CAMERAS[name]
+    params = torch.tensor(params, dtype=torch.float32)
+    points, pixels = run.inputs(name, n, "cpu")
+    planes = tuple(points.T.contiguous())
+
+    def planar(p, x, y, z):
+        return model.from_params(p, check=False).project_planes(x, y, z)
+
+    def unproject(p, uv):
+        return model.from_params(p, check=False).unproject(uv)
+
+    def opaque(outputs):
+        return (*outputs[:-1], _opaque_bool(outputs[-1].to(torch.int32)))
+
+    def consumed(outputs):
+        *values, valid = outputs
+        # rays (N, 3) and pixels (N, 2) take the mask along their last dimension
+        return tuple(
+            torch.where(valid if value.shape == valid.shape else valid[..., None], value, -1.0)
+            for value in values
+        )
+
+    def consumed_opaque(outputs):
+        return consumed(opaque(outputs))
+
+    variants = {}
+    for op, function, inputs in (
+        ("project_planes", planar, (params, *planes)),
+        ("unproject", unproject, (params, pixels)),
+    ):
+        variants[f"{name} {op}, mask returned"] = (function, inputs)
+        for label, wrap in (
+            ("mask returned through an opaque int32 -> bool op", opaque),
+            ("mask consumed in the graph", consumed),
+            ("mask consumed, through the opaque op", consumed_opaque),
+        ):
+            variants[f"{name} {op}, {label}"] = (
+                lambda *a, f=function, w=wrap: w(f(*a)),
+                inputs,
+            )
+    return variants
+
+
+def store_costs(n: int, rounds: int, models: list[str]) -> None:
     """What a vectorised kernel pays per point for its output dtype: ``z > 0`` on a contiguous
-    plane, stored as bool (what a mask is), as 0/1 bytes, and as float32; beside them the whole
-    planar Pinhole projection. On torch 2.13 the bool store goes through a generic 64-lane
-    ``Vectorized<bool>`` (AVX-512; 32 lanes on AVX2) and costs more than the projection."""
+    plane, stored as bool (what a mask is), as 0/1 bytes, int32 and float32, and a bool or
+    int32 mask loaded by a ``where``; beside them, for each model, the planar projection and
+    the interleaved unprojection (both vectorised) with their mask returned, returned through
+    an op inductor cannot fuse (``_opaque_bool``), and consumed in the graph. On torch 2.13
+    the bool store goes through a generic 64-lane ``Vectorized<bool>`` (AVX-512; 32 lanes on
+    AVX2) and costs more than the projection."""
     z = torch.rand(n) - 0.25
-    planes = tuple(torch.rand(3, n).add_(0.5).unbind(0))
-    planes = tuple(plane.contiguous() for plane in planes)
-    params = torch.tensor(run.CAMERAS["pinhole"][1], dtype=torch.float32)
-    model = run.CAMERAS["pinhole"][0]
+    values = torch.rand(n)
+    mask, mask_int = z > 0, (z > 0).to(torch.int32)
     functions = {
         "z > 0 as bool": (lambda z: z > 0, (z,)),
         "z > 0 as uint8 (where, to)": (lambda z: torch.where(z > 0, 1, 0).to(torch.uint8), (z,)),
+        "z > 0 as int32": (lambda z: (z > 0).to(torch.int32), (z,)),
         "z > 0 as float32": (lambda z: (z > 0).float(), (z,)),
-        "Pinhole project_planes (u, v, bool mask)": (
-            lambda p, x, y, z: model.from_params(p, check=False).project_planes(x, y, z),
-            (params, *planes),
+        "z > 0 as int32, then bool by the opaque op": (
+            lambda z: _opaque_bool((z > 0).to(torch.int32)),
+            (z,),
         ),
-        "Pinhole project_planes, mask dropped": (
-            lambda p, x, y, z: model.from_params(p, check=False).project_planes(x, y, z)[:2],
-            (params, *planes),
+        "where(bool mask, x, -1)": (lambda m, x: torch.where(m, x, -1.0), (mask, values)),
+        "where(int32 mask != 0, x, -1)": (
+            lambda m, x: torch.where(m != 0, x, -1.0),
+            (mask_int, values),
         ),
     }
+    for name in models:
+        functions.update(_mask_variants(name, n))
     calls = {}
     for label, (function, inputs) in functions.items():
         compiled = torch.compile(function, dynamic=True)
         compiled(*inputs)
         calls[label] = lambda c=compiled, i=inputs: c(*i)
     best = run.best_times(calls, rounds, 0.05, "cpu")
-    print(f"\n| compiled, N = {n} contiguous | ns per point |\n|---|---:|")
+    print(f"\n| compiled, N = {n} | ns per point |\n|---|---:|")
     for label, seconds in best.items():
         print(f"| {label} | {seconds / n * 1e9:.2f} |")
 
@@ -153,7 +222,7 @@ def main(argv=None) -> None:
           "loads | Mpt/s | / naive compiled |")  # fmt: skip
     print("|---|---|---|---:|---|---:|---:|---:|---:|---:|")
     for name in args.models.split(","):
-        for op in args.ops.split(","):
+        for op in filter(None, args.ops.split(",")):
             calls, rows = {}, {}
             for label, (function, inputs) in contenders(name, op, n, args.scaled).items():
                 compiled = torch.compile(function, dynamic=True)
@@ -179,7 +248,7 @@ def main(argv=None) -> None:
                 )
 
     if args.stores:
-        store_costs(n, args.rounds)
+        store_costs(n, args.rounds, args.models.split(","))
 
 
 if __name__ == "__main__":
