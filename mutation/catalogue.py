@@ -237,6 +237,14 @@ MUTATIONS: list[Mutation] = [
         first=("tests/test_roundtrip.py::test_projection_mask_is_the_exact_domain",),
     ),
     M(
+        "unified-denominator-unclamped",
+        "unicam/models/ucm.py",
+        "inverse = torch.clamp((alpha * d).add_(complement * z), min=floor).reciprocal_()",
+        "inverse = (alpha * d).add_(complement * z).reciprocal_()",
+        "unified projection divides by its denominator off the domain too (inf or NaN pixels)",
+        first=("tests/test_gradients.py::test_finite_everywhere_on_edge_cases",),
+    ),
+    M(
         "ucm-unproject-basalt-radius",
         "unicam/models/ucm.py",
         "valid = root_arg > 0",

@@ -10,7 +10,7 @@ import torch
 from torch import Tensor
 
 from ..base import Bound, CameraModel, FileForm, SpecialCase
-from ..numerics import epsilon, far_squared, nonzero_sqrt, safe_reciprocal, sum_of_squares, tiny
+from ..numerics import epsilon, far_squared, nonzero_sqrt, sum_of_squares, tiny
 
 
 def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):
@@ -19,11 +19,15 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     With ``w1 = alpha / (1 - alpha)`` for alpha <= 0.5 and ``(1 - alpha) / alpha`` above, the
     condition multiplies out to ``max(alpha, 1 - alpha) z + min(alpha, 1 - alpha) d > 0``, which
     needs no division and so no special case at alpha = 0 or 1. A relative margin of one
-    machine epsilon keeps the denominator (which vanishes on the boundary for alpha <= 0.5)
-    bounded away from zero.
+    machine epsilon, the floor ``eps d``, keeps the denominator (which vanishes on the
+    boundary for alpha <= 0.5) bounded away from zero.
 
     For alpha <= 0.5 the condition's left side is computed exactly as the denominator (the
-    same operations on the same values), so the mask tests the very number divided by.
+    same operations on the same values), so the mask tests the very number divided by; above
+    0.5 the denominator exceeds the left side by ``(2 alpha - 1)(d - z) >= 0``. So inside the
+    domain the denominator is above the floor, and clamping it there changes nothing, while
+    outside it the clamp keeps the reciprocal finite (and its gradient zero): the pixels of
+    invalid points are finite, ``|x| / (eps d)`` at most.
     """
     # the mask on detached values: it needs no autograd graph
     zd, dd = z.detach(), d.detach()
@@ -35,9 +39,14 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     left, scratch = high * zd, low * dd
     left += scratch
     same = scratch.shape == dd.shape
-    valid = left > (torch.mul(dd, epsilon(z.dtype), out=scratch) if same else dd * epsilon(z.dtype))
+    floor = torch.mul(dd, epsilon(z.dtype), out=scratch) if same else dd * epsilon(z.dtype)
+    valid = left > floor
     valid &= nonzero
-    inverse = safe_reciprocal((alpha * d).add_(complement * z), valid)
+    # A clamp, not a select on the mask: compiled, GCC turns that select into a branch around
+    # the division, which mispredicts wherever valid and invalid points alternate (0.5 of the
+    # naive formula's speed on directions over the whole sphere; docs/benchmarks.md, stop 28).
+    # In place on the clamp's fresh output: its backward needs the denominator, not its result.
+    inverse = torch.clamp((alpha * d).add_(complement * z), min=floor).reciprocal_()
     return x * inverse, y * inverse, valid
 
 
