@@ -102,11 +102,12 @@ def main(argv=None) -> None:
             planes = tuple(data.T.contiguous())
             functions = compiled[name]
             _, valid = camera.project(data)
-            calls = {
-                "naive": lambda f=functions["naive"]: f(params, data),
-                "unicam": lambda f=functions["unicam"]: f(params, data),
-                "planar": lambda f=functions["planar"]: f(params, *planes),
+            inputs = {
+                "naive": (params, data),
+                "unicam": (params, data),
+                "planar": (params, *planes),
             }
+            calls = {key: lambda f=functions[key], a=inputs[key]: f(*a) for key in inputs}
             best = run.best_times(calls, args.rounds, 0.05, "cpu")
             cells = [
                 f"{n / best[key] / 1e6:.0f} ({best['naive'] / best[key]:.2f})"
