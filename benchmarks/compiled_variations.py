@@ -2,6 +2,7 @@
 
     python benchmarks/compiled_variations.py                      # N = 1e6, one thread
     python benchmarks/compiled_variations.py --n 1e5 --rounds 5
+    python benchmarks/compiled_variations.py --backward         # forward + backward
 
 benchmarks/run.py times each model at one calibration (EuRoC's, where every unified model has
 alpha above 0.5) on points inside the model's domain. This times the projection (interleaved
@@ -11,7 +12,10 @@ sets: ``domain``, every point inside the model's domain as in run.py, and ``sphe
 uniform over the whole sphere at depths of 1 to 10, of which the model sees only a part, so
 that valid and invalid points alternate at random (what a scalar loop's branches pay for). It
 prints the fraction of valid points and each contender's throughput, timed in turns in one
-process (best of the rounds), with the ratio to the naive formula.
+process (best of the rounds), with the ratio to the naive formula. With ``--backward`` each
+call is one forward + backward pass instead (run.py's: the gradients of the points, or planes,
+and of the parameters for an output gradient of ones), so that the masks' and the guards'
+backward is timed where validity alternates too.
 """
 
 from __future__ import annotations
@@ -43,21 +47,34 @@ CAMERAS = (
 )
 
 
+# the size of EuRoC's images, over which the domain points' pixels are spread
+IMAGE = (752, 480)
+
+
 def points(kind: str, camera, n: int) -> torch.Tensor:
-    """``(n, 3)`` float32 points: ``domain`` (on the rays of pixels spread over a 752 x 480
-    image) or ``sphere`` (uniform directions), at depths of 1 to 10, from a fixed seed."""
-    generator = torch.Generator().manual_seed(n)
+    """``(n, 3)`` float32 points: ``domain`` (``run.points_on_rays`` over a 752 x 480 image)
+    or ``sphere`` (uniform directions at depths of 1 to 10, from a seed of ``n``)."""
     if kind == "domain":
-        pixels = torch.rand(n, 2, generator=generator, dtype=torch.float64)
-        pixels = pixels * torch.tensor([751.0, 479.0], dtype=torch.float64)
-        rays, valid = camera.to(torch.float64).unproject(pixels)
-        assert bool(valid.all()), "domain pixels outside the unprojection domain"
-    else:
-        rays = torch.nn.functional.normalize(
-            torch.randn(n, 3, generator=generator, dtype=torch.float64), dim=-1
-        )
+        return run.points_on_rays(camera, n, IMAGE)[0].float()
+    generator = torch.Generator().manual_seed(n)
+    rays = torch.nn.functional.normalize(
+        torch.randn(n, 3, generator=generator, dtype=torch.float64), dim=-1
+    )
     depth = 1 + 9 * torch.rand(n, 1, generator=generator, dtype=torch.float64)
     return (rays * depth).float()
+
+
+def _backward_step(function, inputs):
+    """One forward + backward pass of ``function(params, *data)``, whose outputs are the pixels
+    (``(n, 2)``, or ``u`` and ``v`` planes) and the mask: the gradients of every input for an
+    output gradient of ones."""
+    inputs = tuple(tensor.clone().requires_grad_(True) for tensor in inputs)
+
+    def step():
+        *outputs, _ = function(*inputs)
+        return torch.autograd.grad(outputs, inputs, [torch.ones_like(out) for out in outputs])
+
+    return step
 
 
 def main(argv=None) -> None:
@@ -69,13 +86,15 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--cameras", default="", help="only the cameras whose label contains one of these"
     )
+    parser.add_argument("--backward", action="store_true", help="time forward + backward")
     args = parser.parse_args(argv)
     torch.set_num_threads(args.threads)
     torch._dynamo.config.recompile_limit = 256
     n = int(float(args.n))
     compiled = {}  # one compile per model and contender: parameters and points are inputs
     print(f"ATen CPU capability {torch.backends.cpu.get_cpu_capability()}, "
-          f"{torch.get_num_threads()} threads, N = {n}; Mpt/s (ratio to naive compiled)")  # fmt: skip
+          f"{torch.get_num_threads()} threads, N = {n}, "
+          f"{'forward + backward' if args.backward else 'forward'}; Mpt/s (ratio to naive compiled)")  # fmt: skip
     print("| camera | points | valid | naive compiled | unicam compiled | unicam planar compiled |")
     print("|---|---|---:|---:|---:|---:|")
     wanted = [part for part in args.cameras.split(",") if part]
@@ -107,7 +126,10 @@ def main(argv=None) -> None:
                 "unicam": (params, data),
                 "planar": (params, *planes),
             }
-            calls = {key: lambda f=functions[key], a=inputs[key]: f(*a) for key in inputs}
+            if args.backward:
+                calls = {key: _backward_step(functions[key], inputs[key]) for key in inputs}
+            else:
+                calls = {key: lambda f=functions[key], a=inputs[key]: f(*a) for key in inputs}
             best = run.best_times(calls, args.rounds, 0.05, "cpu")
             cells = [
                 f"{n / best[key] / 1e6:.0f} ({best['naive'] / best[key]:.2f})"

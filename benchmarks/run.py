@@ -183,19 +183,27 @@ def camera(name: str, device: str = "cpu", dtype=torch.float32):
     return model(*params, size=size, dtype=dtype, device=device)
 
 
-@functools.cache
-def inputs(name: str, n: int, device: str):
-    """``(points (n, 3), pixels (n, 2))``, float32: pixels spread over the image (a fixed
-    seed) and points on their rays at depths of 1 to 10, all inside the model's domain."""
+def points_on_rays(cam, n: int, size: tuple[int, int]) -> tuple[torch.Tensor, torch.Tensor]:
+    """``(points (n, 3), pixels (n, 2))``, float64: pixels spread over a ``size`` image (a
+    seed of ``n``) and points on ``cam``'s rays through them at depths of 1 to 10, all inside
+    the model's domain (asserted)."""
     generator = torch.Generator().manual_seed(n)
-    cam = camera(name, dtype=torch.float64)
-    width, height = cam.size
+    cam = cam.to(torch.float64)
+    width, height = size
     pixels = torch.rand(n, 2, generator=generator, dtype=torch.float64)
     pixels = pixels * torch.tensor([width - 1.0, height - 1.0], dtype=torch.float64)
     rays, valid = cam.unproject(pixels)
-    assert bool(valid.all()), f"{name}: benchmark pixels outside the unprojection domain"
+    assert bool(valid.all()), f"{cam!r}: benchmark pixels outside the unprojection domain"
     depth = 1 + 9 * torch.rand(n, 1, generator=generator, dtype=torch.float64)
-    points = rays * depth
+    return rays * depth, pixels
+
+
+@functools.cache
+def inputs(name: str, n: int, device: str):
+    """``(points (n, 3), pixels (n, 2))``, float32: ``points_on_rays`` of the model's
+    camera, over its image."""
+    cam = camera(name, dtype=torch.float64)
+    points, pixels = points_on_rays(cam, n, cam.size)
     return points.float().to(device), pixels.float().to(device)
 
 
