@@ -239,10 +239,26 @@ MUTATIONS: list[Mutation] = [
     M(
         "unified-denominator-unclamped",
         "unicam/models/ucm.py",
-        "inverse = torch.clamp((alpha * d).add_(complement * z), min=floor).reciprocal_()",
+        "inverse = floored((alpha * d).add_(complement * z), floor, valid).reciprocal_()",
         "inverse = (alpha * d).add_(complement * z).reciprocal_()",
         "unified projection divides by its denominator off the domain too (inf or NaN pixels)",
         first=("tests/test_gradients.py::test_finite_everywhere_on_edge_cases",),
+    ),
+    M(
+        "floored-unfloored-with-grad",
+        "unicam/numerics.py",
+        "return torch.where(valid, values, floor)",
+        "return values",
+        "floored keeps the denominator off zero only when no gradient is recorded",
+        first=("tests/test_gradients.py::test_finite_everywhere_on_edge_cases",),
+    ),
+    M(
+        "floored-unfloored-without-grad",
+        "unicam/numerics.py",
+        "    return torch.clamp(values, min=floor)\n",
+        "    return values\n",
+        "floored keeps the denominator off zero only when a gradient is recorded",
+        first=("tests/test_oracles.py::test_outputs_are_finite_next_to_the_z_zero_plane",),
     ),
     M(
         "ucm-unproject-basalt-radius",

@@ -110,6 +110,34 @@ def safe_reciprocal(denominator: Tensor, ok: Tensor) -> Tensor:
     return torch.where(ok, denominator, 1.0).reciprocal_()
 
 
+def floored(values: Tensor, floor: Tensor, valid: Tensor) -> Tensor:
+    """``values`` where ``valid``, and a positive stand-in at least ``floor`` elsewhere: a
+    denominator kept off zero outside the domain, whose gradient is passed where ``valid``.
+    ``floor`` is detached and positive, and ``valid`` must imply ``values > floor``.
+
+    Two forms, for torch.compile's sake (docs/benchmarks.md, stops 28 and 29); they agree
+    where ``valid`` and are placeholders elsewhere:
+
+    - without a gradient, ``max(values, floor)``: GCC turns a select on the mask that feeds
+      a division into a branch around it, which mispredicts where valid and invalid points
+      alternate (0.5 of the naive formula's speed);
+    - with one, ``where(valid, values, floor)``: the backward pass then reads the mask that
+      the forward pass returns. A max's backward recomputes ``values >= floor``, and under
+      inductor's heuristics that split a UCM projection's backward into three loops instead
+      of one (0.92 of the naive formula's forward + backward instead of 1.2).
+
+    Example:
+        >>> values = torch.tensor([2.0, -1.0], requires_grad=True)
+        >>> out = floored(values, torch.tensor([0.5, 0.5]), torch.tensor([True, False]))
+        >>> out.sum().backward()
+        >>> out.detach(), values.grad
+        (tensor([2.0000, 0.5000]), tensor([1., 0.]))
+    """
+    if needs_grad(values):
+        return torch.where(valid, values, floor)
+    return torch.clamp(values, min=floor)
+
+
 # ------------------------------------------------------------------------------------------------
 # The whole finite range. A central camera sees a point's direction only: P and s P (s > 0)
 # project alike. So a point can be scaled by a power of two, which is exact, until squares of

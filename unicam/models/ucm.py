@@ -10,7 +10,7 @@ import torch
 from torch import Tensor
 
 from ..base import Bound, CameraModel, FileForm, SpecialCase
-from ..numerics import epsilon, far_squared, nonzero_sqrt, sum_of_squares, tiny
+from ..numerics import epsilon, far_squared, floored, nonzero_sqrt, sum_of_squares, tiny
 
 
 def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, nonzero: Tensor):
@@ -25,9 +25,9 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     For alpha <= 0.5 the condition's left side is computed exactly as the denominator (the
     same operations on the same values), so the mask tests the very number divided by; above
     0.5 the denominator exceeds the left side by ``(2 alpha - 1)(d - z) >= 0``. So inside the
-    domain the denominator is above the floor, and clamping it there changes nothing, while
-    outside it the clamp keeps the reciprocal finite (and its gradient zero): the pixels of
-    invalid points are finite, ``|x| / (eps d)`` at most.
+    domain the denominator is above the floor, and ``floored`` leaves it as it is, while
+    outside it ``floored`` puts a stand-in of at least the floor (and a zero gradient): the
+    pixels of invalid points are finite, ``|x| / (eps d)`` at most.
     """
     # the mask on detached values: it needs no autograd graph
     zd, dd = z.detach(), d.detach()
@@ -42,11 +42,10 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     floor = torch.mul(dd, epsilon(z.dtype), out=scratch) if same else dd * epsilon(z.dtype)
     valid = left > floor
     valid &= nonzero
-    # A clamp, not a select on the mask: compiled, GCC turns that select into a branch around
-    # the division, which mispredicts wherever valid and invalid points alternate (0.5 of the
-    # naive formula's speed on directions over the whole sphere; docs/benchmarks.md, stop 28).
-    # In place on the clamp's fresh output: its backward needs the denominator, not its result.
-    inverse = torch.clamp((alpha * d).add_(complement * z), min=floor).reciprocal_()
+    # floored, not a select on the mask (a branch, compiled) nor a clamp (whose backward
+    # recomputes the comparison): docs/benchmarks.md, stops 28 and 29. In place on its fresh
+    # output: neither form's backward needs its result.
+    inverse = floored((alpha * d).add_(complement * z), floor, valid).reciprocal_()
     return x * inverse, y * inverse, valid
 
 
