@@ -42,9 +42,10 @@ def unified_project(alpha: Tensor, x: Tensor, y: Tensor, z: Tensor, d: Tensor, n
     floor = torch.mul(dd, epsilon(z.dtype), out=scratch) if same else dd * epsilon(z.dtype)
     valid = left > floor
     valid &= nonzero
-    # floored, not a select on the mask (a branch, compiled) nor a clamp (whose backward
-    # recomputes the comparison): docs/benchmarks.md, stops 28 and 29. In place on its fresh
-    # output: neither form's backward needs its result.
+    # floored: a clamp when no gradient is recorded (compiled, a select there becomes a branch),
+    # a select on the mask when one is (the clamp's backward recomputes the comparison);
+    # docs/benchmarks.md, stops 28 and 29. In place on its fresh output: neither form's
+    # backward needs its result.
     inverse = floored((alpha * d).add_(complement * z), floor, valid).reciprocal_()
     return x * inverse, y * inverse, valid
 
