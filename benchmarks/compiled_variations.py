@@ -67,12 +67,15 @@ def points(kind: str, camera, n: int) -> torch.Tensor:
 def _backward_step(function, inputs):
     """One forward + backward pass of ``function(params, *data)``, whose outputs are the pixels
     (``(n, 2)``, or ``u`` and ``v`` planes) and the mask: the gradients of every input for an
-    output gradient of ones."""
+    output gradient of ones (made once, before the clock starts, as run._with_backward does)."""
     inputs = tuple(tensor.clone().requires_grad_(True) for tensor in inputs)
+    with torch.no_grad():
+        *outputs, _ = function(*(tensor.detach() for tensor in inputs))
+    ones = [torch.ones_like(out) for out in outputs]
 
     def step():
         *outputs, _ = function(*inputs)
-        return torch.autograd.grad(outputs, inputs, [torch.ones_like(out) for out in outputs])
+        return torch.autograd.grad(outputs, inputs, ones)
 
     return step
 
