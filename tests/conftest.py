@@ -35,6 +35,18 @@ settings.load_profile(os.environ.get("UNICAM_HYPOTHESIS", "default"))
 torch.set_num_threads(min(2, torch.get_num_threads()))
 
 
+@pytest.fixture
+def denormals_flushed():
+    """torch.set_flush_denormal(True) for one test: subnormal inputs and constants read as 0
+    (flush-to-zero and denormals-are-zero), as in a process that asked for it for speed."""
+    if not torch.set_flush_denormal(True):
+        pytest.skip("this processor cannot flush denormals")
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
 @pytest.fixture(autouse=True)
 def _seeded_global_rngs():
     """Tests draw from their own seeded generators; should one still reach for torch's, numpy's

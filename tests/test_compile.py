@@ -23,6 +23,7 @@ from domains import (
     unproject_margin,
 )
 from models_spec import SPECS
+from test_gradients import EDGE_POINTS, check_finite_and_masked
 from tolerances import assert_masks_agree, assert_within, eps, pixel_tolerance, rounding
 from trainer_module import load_trainer
 from unicam import Cylindrical, Equirectangular
@@ -190,6 +191,29 @@ def test_compiled_points_of_any_size_project_like_a_rescaled_copy(model, referen
         compiled(leaf).backward()
         grads.append(leaf.grad)
     assert_gradient_of_copies(*grads, exponent, F32)
+
+
+@pytest.mark.parametrize(("model", "reference", "size"), MODELS, ids=IDS)
+def test_compiled_models_are_finite_with_denormals_flushed(
+    model, reference, size, denormals_flushed
+):
+    """The compiled forms (the pinhole clamps its denominator at a floor that holds the
+    smallest subnormal, which reads zero where denormals are flushed) on the origin, the axes
+    and points either side of z = 0: finite pixels, and finite gradients that vanish on the
+    invalid points, traced by AOT autograd; the pinhole's inductor kernel too."""
+    torch._dynamo.reset()
+    params = torch.tensor(reference, dtype=F32, requires_grad=True)
+    points = EDGE_POINTS.to(F32).requires_grad_(True)
+
+    def project(params, points):
+        return model.from_params(params, check=False).project(points)
+
+    pixels, valid = torch.compile(project, fullgraph=True, backend="aot_eager")(params, points)
+    check_finite_and_masked(params, points, pixels, valid)
+    assert not valid[0], "the origin has no projection"
+    if model.name == "pinhole":
+        pixels, _ = torch.compile(project, fullgraph=True)(params.detach(), points.detach())
+        assert torch.isfinite(pixels).all(), pixels
 
 
 @pytest.mark.parametrize(("model", "reference", "size"), MODELS, ids=IDS)

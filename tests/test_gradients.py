@@ -144,6 +144,14 @@ def test_finite_everywhere_on_edge_cases(spec, extra, dtype):
     check_finite_and_masked(params, pixels_in, rays, valid)
 
 
+@pytest.mark.parametrize("dtype", [torch.float64, torch.float32], ids=["f64", "f32"])
+@pytest.mark.parametrize(("spec", "extra"), list(edge_cameras()))
+def test_finite_everywhere_with_denormals_flushed(spec, extra, dtype, denormals_flushed):
+    """Eager code stays finite where the process flushes denormals (``denormals_flushed``,
+    conftest.py): a guard built on the smallest subnormal reads zero there."""
+    test_finite_everywhere_on_edge_cases(spec, extra, dtype)
+
+
 finite = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 any_point = st.tuples(finite, finite, finite) | st.sampled_from(EDGE_POINTS.tolist())
 

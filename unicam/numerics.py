@@ -37,6 +37,7 @@ __all__ = [
     "scale_extreme_planes",
     "scale_planes",
     "scale_points",
+    "smallest_subnormal",
     "sum_of_squares",
     "tiny",
 ]
@@ -330,7 +331,7 @@ def scale_extreme_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tenso
 
 
 class _Quotients(torch.autograd.Function):
-    """``(x / z, y / z)`` for ``z > 0`` and ``|x|, |y| < z / eps``: bounded values at any
+    """``(x / z, y / z)`` for ``z > 0`` and ``|x|, |y| <= z / eps``: bounded values at any
     scale, and gradients saturated at the dtype's largest finite value where the exact ones
     (``1 / z``, ``x / z^2``) overflow next to the camera centre. True divisions, not a
     reciprocal: ``1 / z`` overflows for subnormal ``z`` where ``x / z`` does not."""
@@ -371,8 +372,9 @@ class _QuotientsForward(_Quotients):
 
 def plane_quotients(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
     """``(x / z, y / z)``, the pinhole's normalised plane, for ``z > 0`` with ``|x|`` and
-    ``|y|`` below ``z / eps`` (callers put 1 in ``z`` elsewhere): exact at every scale of the
-    float range without rescaling the point, with finite (saturated) gradients.
+    ``|y|`` at most ``z / eps`` (outside its domain the pinhole clamps ``z`` at about
+    ``eps max(|x|, |y|)``): exact at every scale of the float range without rescaling the
+    point, with finite (saturated) gradients.
 
     Example:
         >>> x, y = torch.tensor([3e30, 2e-37]), torch.tensor([0.0, -1e-36])
@@ -433,6 +435,16 @@ def pull_in(mx: Tensor, my: Tensor) -> tuple[Tensor, Tensor]:
 def tiny(dtype: torch.dtype) -> float:
     """The smallest squared length treated as non-zero: keeps 1 / sqrt(.) finite in ``dtype``."""
     return torch.finfo(dtype).tiny
+
+
+def smallest_subnormal(dtype: torch.dtype) -> float:
+    """The smallest positive value of ``dtype`` (2^-149 in float32): the one next to zero.
+
+    Example:
+        >>> smallest_subnormal(torch.float32) == 2.0**-149
+        True
+    """
+    return torch.finfo(dtype).smallest_normal * torch.finfo(dtype).eps
 
 
 def epsilon(dtype: torch.dtype) -> float:
