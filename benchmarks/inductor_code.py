@@ -4,6 +4,7 @@
     python benchmarks/inductor_code.py --models ucm --n 1e7 --threads 1
     python benchmarks/inductor_code.py --models pinhole --ops project --stores --n 1e5
     python benchmarks/inductor_code.py --models pinhole,ucm,ds --ops '' --stores  # stores only
+    python benchmarks/inductor_code.py --ops project --backward --threads 1  # + loops per graph
 
 For each model and operation (project, unproject) it compiles, with ``dynamic=True`` as
 benchmarks/run.py does, the naive formula (benchmarks/naive.py), unicam's interleaved call and
@@ -16,6 +17,10 @@ contenders timed in turns in one process, best of the rounds. ``--stores`` adds 
 vectorised kernel pays for each output dtype (a bool mask against bytes, int32 and floats), for
 loading a bool mask, and, per model, for the vectorised calls' mask returned, returned through
 an op inductor cannot fuse, and consumed in the graph (docs/benchmarks.md, stop 28).
+``--backward`` compiles and times forward + backward instead (the gradients of every input for
+an output gradient of ones, as benchmarks/compiled_variations.py does) and adds the loops over
+the points in each graph's code, forward and backward: a backward that inductor splits into
+several passes over memory shows there (docs/benchmarks.md, stops 29 and 30).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from torch._inductor.codegen import cpp
 from torch._inductor.utils import run_and_get_code
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import compiled_variations  # noqa: E402
 import naive  # noqa: E402
 import run  # noqa: E402
 
@@ -195,6 +201,12 @@ def kernel_summary(code: str) -> dict:
     }
 
 
+def loops_over_points(code: str) -> int:
+    """The loops over the points in one graph's generated code: each is a pass over memory
+    (a vectorised loop handles its tail inside, so it counts once)."""
+    return len(re.findall(r"for\(int64_t x0=static_cast<int64_t>\(0L\)", code))
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", default="pinhole,ucm,eucm,ds")
@@ -209,6 +221,11 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--stores", action="store_true", help="also time a vectorised kernel's output dtypes"
     )
+    parser.add_argument(
+        "--backward",
+        action="store_true",
+        help="forward + backward: the loops over the points in each graph, and their speed",
+    )
     args = parser.parse_args(argv)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -218,16 +235,24 @@ def main(argv=None) -> None:
     n = int(float(args.n))
     print(f"ATen CPU capability {torch.backends.cpu.get_cpu_capability()}, "
           f"{torch.get_num_threads()} threads, N = {n}")  # fmt: skip
+    loops_column = " loops (forward, backward) |" if args.backward else ""
     print("| model | op | contender | kernels | SIMD | tmps | ops before CSE | non-contig "
-          "loads | Mpt/s | / naive compiled |")  # fmt: skip
-    print("|---|---|---|---:|---|---:|---:|---:|---:|---:|")
+          f"loads |{loops_column} Mpt/s | / naive compiled |")  # fmt: skip
+    print(
+        "|---|---|---|---:|---|---:|---:|---:|" + ("---|" if args.backward else "") + "---:|---:|"
+    )
     for name in args.models.split(","):
         for op in filter(None, args.ops.split(",")):
             calls, rows = {}, {}
             for label, (function, inputs) in contenders(name, op, n, args.scaled).items():
                 compiled = torch.compile(function, dynamic=True)
+                if args.backward:  # (which compiles the call without a gradient first)
+                    call = compiled_variations._backward_step(compiled, inputs)
+                else:
+                    call = lambda c=compiled, i=inputs: c(*i)  # noqa: E731
                 del STATS[:]
-                _, codes = run_and_get_code(compiled, *inputs)
+                # with a gradient: the forward graph's code, then the backward's
+                _, codes = run_and_get_code(call)
                 code = "\n".join(codes)
                 if args.dump:
                     path = Path(args.dump) / f"{name}_{op}_{label.replace(' ', '_')}.py"
@@ -236,13 +261,16 @@ def main(argv=None) -> None:
                 rows[label] = kernel_summary(code)
                 rows[label]["ops"] = sum(s["ops"] for s in STATS)
                 rows[label]["noncontig"] = sum(s["noncontig"] for s in STATS)
-                calls[label] = lambda c=compiled, i=inputs: c(*i)
+                rows[label]["loops"] = ", ".join(str(loops_over_points(c)) for c in codes)
+                calls[label] = call
             best = run.best_times(calls, args.rounds, 0.05, "cpu")
             for label, row in rows.items():
                 print(
                     f"| {name} | {op} | {label} | {row['kernels']} | "
                     f"{'vector' if row['vectorized'] else 'scalar'} | {row['tmps']} | "
-                    f"{row['ops']} | {row['noncontig']} | {n / best[label] / 1e6:.0f} | "
+                    f"{row['ops']} | {row['noncontig']} | "
+                    + (f"{row['loops']} | " if args.backward else "")
+                    + f"{n / best[label] / 1e6:.0f} | "
                     f"{best['naive compiled'] / best[label]:.2f} |",
                     flush=True,
                 )
