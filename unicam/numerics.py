@@ -372,9 +372,9 @@ class _QuotientsForward(_Quotients):
 
 def plane_quotients(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
     """``(x / z, y / z)``, the pinhole's normalised plane, for ``z > 0`` with ``|x|`` and
-    ``|y|`` at most ``z / eps`` (outside its domain the pinhole clamps ``z`` at about
-    ``eps max(|x|, |y|)``): exact at every scale of the float range without rescaling the
-    point, with finite (saturated) gradients.
+    ``|y|`` at most ``z / eps`` (outside its domain the pinhole puts ``max(|x|, |y|) + 1`` in
+    ``z`` eagerly, and compiled clamps ``z`` at about ``eps max(|x|, |y|)``): exact at every
+    scale of the float range without rescaling the point, with finite (saturated) gradients.
 
     Example:
         >>> x, y = torch.tensor([3e30, 2e-37]), torch.tensor([0.0, -1e-36])

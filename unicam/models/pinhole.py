@@ -83,8 +83,8 @@ class Pinhole(CameraModel):
         floor = largest * epsilon(z.dtype)
         valid = z.detach() > floor
         if not torch.compiler.is_compiling():
-            # eager, where each operation is a pass over memory, the fewest passes: outside
-            # the domain a denominator above |x| and |y| keeps the pixel finite
+            # eager, each operation is a pass over memory, and the select takes the fewest:
+            # outside the domain a denominator above |x| and |y| keeps the pixel finite
             return (*plane_quotients(x, y, torch.where(valid, z, largest.add_(1))), valid)
         # Compiled, the denominator is clamped at a floor instead: a select that feeds a
         # division becomes a branch around it, which mispredicts where valid and invalid
