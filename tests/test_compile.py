@@ -11,6 +11,7 @@ only within rounding of the domain boundary (tolerances.py, domains.py). These t
 
 from __future__ import annotations
 
+import math
 import re
 
 import pytest
@@ -26,7 +27,7 @@ from models_spec import SPECS
 from test_gradients import EDGE_POINTS, check_finite_and_masked
 from tolerances import assert_masks_agree, assert_within, eps, pixel_tolerance, rounding
 from trainer_module import load_trainer
-from unicam import Cylindrical, Equirectangular
+from unicam import Cylindrical, Equirectangular, Pinhole
 from unicam.learn import CameraSet, LearnableCamera
 
 pytestmark = pytest.mark.isa
@@ -214,6 +215,52 @@ def test_compiled_models_are_finite_with_denormals_flushed(
     if model.name == "pinhole":
         pixels, _ = torch.compile(project, fullgraph=True)(params.detach(), points.detach())
         assert torch.isfinite(pixels).all(), pixels
+
+
+@pytest.mark.parametrize("dtype", [torch.float64, F32], ids=["f64", "f32"])
+def test_compiled_pinhole_passes_the_depth_gradient_exactly_where_valid(dtype):
+    """The compiled pinhole divides by ``max(z, floor)`` with ``floor`` just above the
+    boundary ``eps max(|x|, |y|)``; eager selects ``z`` by the mask. Either way the pixel's
+    gradient to ``z`` (of the unmasked pixels) is zero exactly on the invalid points, on the
+    boundary itself and a rounding either side of it at every scale, and the compiled
+    gradients are eager's, traced by AOT autograd."""
+    torch._dynamo.reset()
+    eps = torch.finfo(dtype).eps
+    rows = []
+    for scale in (1.0, 3e-30, 2e30, 1e-38, 1e-300, 1e300):
+        largest = torch.tensor(scale, dtype=dtype)
+        if not 0 < largest < torch.finfo(dtype).max:
+            continue
+        boundary = largest * eps
+        for z in (
+            boundary,
+            torch.nextafter(boundary, torch.tensor(math.inf, dtype=dtype)),
+            torch.nextafter(boundary, torch.tensor(0.0, dtype=dtype)),
+            2 * boundary,
+            torch.ones((), dtype=dtype),
+            torch.zeros((), dtype=dtype),
+            -boundary,
+        ):
+            rows.append(torch.stack((largest, -largest / 2, z)))
+    points = torch.stack(rows)
+    params = torch.tensor([458.654, 457.296, 367.215, 248.375], dtype=dtype)
+
+    def project(params, points):
+        return Pinhole.from_params(params, check=False).project(points)
+
+    compiled = torch.compile(project, fullgraph=True, backend="aot_eager")
+    grads = []
+    for function in (compiled, project):
+        leaf = points.clone().requires_grad_(True)
+        pixels, valid = function(params, leaf)
+        pixels.sum().backward()
+        assert torch.isfinite(pixels).all() and torch.isfinite(leaf.grad).all()
+        assert torch.equal(valid, points[:, 2] > points[:, 0].abs() * eps)
+        assert (leaf.grad[~valid, 2] == 0).all(), points[~valid & (leaf.grad[:, 2] != 0)]
+        assert (leaf.grad[valid, 2] != 0).all()
+        grads.append(leaf.grad)
+    assert valid.any() and (~valid).any()
+    torch.testing.assert_close(grads[0][valid], grads[1][valid], rtol=4 * eps, atol=0)
 
 
 @pytest.mark.parametrize(("model", "reference", "size"), MODELS, ids=IDS)

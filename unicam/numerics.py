@@ -370,18 +370,92 @@ class _QuotientsForward(_Quotients):
         )
 
 
-def plane_quotients(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tensor]:
+def _floor_above(boundary: Tensor) -> Tensor:
+    """A positive floor at most the next float above ``boundary`` (``>= 0``), so that every
+    ``z > boundary`` is at least the floor: ``boundary`` plus the smallest subnormal, which
+    keeps it positive where ``boundary`` is zero or underflows. A process that flushes
+    denormals reads that subnormal as zero; there ``tiny`` stands in (a ``z`` above the
+    boundary is normal then), on a condition that is always true otherwise, so predicted."""
+    floor = boundary + smallest_subnormal(boundary.dtype)
+    return torch.where(floor > 0, floor, tiny(boundary.dtype))
+
+
+class _FlooredQuotients(torch.autograd.Function):
+    """``(x / d, y / d)`` with ``d = max(z, floor)`` and ``floor`` just above the detached
+    ``boundary`` (``_floor_above``): ``_Quotients`` for ``z > boundary``, bounded quotients
+    (``|x| / floor <= |x| / boundary``) elsewhere, where the gradient to ``z`` is zero.
+
+    For torch.compile (docs/benchmarks.md, stops 30 and 31): the gradient's gate is the
+    comparison ``z > boundary`` recomputed and multiplied in, not a select (GCC branches around
+    the division a select guards, which mispredicts where valid and invalid points alternate)
+    and not the caller's mask (a mask the backward reads makes AOT autograd's partitioner save
+    the denominator and both quotients as well, 13 bytes a point, instead of recomputing them
+    from the points)."""
+
+    generate_vmap_rule = True
+
+    @staticmethod
+    def forward(x, y, z, boundary):
+        denominator = torch.maximum(z, _floor_above(boundary))
+        return x / denominator, y / denominator
+
+    @staticmethod
+    def setup_context(ctx, inputs, output):
+        ctx.save_for_backward(*inputs[2:], *output)
+        ctx.save_for_forward(*inputs[2:], *output)
+
+    @staticmethod
+    def backward(ctx, grad_x, grad_y):
+        z, boundary, qx, qy = ctx.saved_tensors
+        big = torch.finfo(z.dtype).max
+        denominator = torch.maximum(z, _floor_above(boundary))
+        along = (grad_x * qx).add_(grad_y * qy).neg_().clamp_(-big, big)
+        inside = (z > boundary).to(z.dtype)
+        grad_z = (along / denominator).clamp_(-big, big).mul_(inside)
+        grad_x, grad_y = ((grad / denominator).clamp_(-big, big) for grad in (grad_x, grad_y))
+        return grad_x, grad_y, grad_z, None
+
+
+class _FlooredQuotientsForward(_FlooredQuotients):
+    """``_FlooredQuotients`` with forward-mode AD (see ``_ScaleForward``)."""
+
+    @staticmethod
+    def jvp(ctx, tangent_x, tangent_y, tangent_z, _):
+        z, boundary, qx, qy = ctx.saved_tensors
+        big = torch.finfo(z.dtype).max
+        denominator = torch.maximum(z, _floor_above(boundary))
+        tangent_z = tangent_z * (z > boundary).to(z.dtype)
+        return tuple(
+            ((t - q * tangent_z).clamp(-big, big) / denominator).clamp(-big, big)
+            for t, q in ((tangent_x, qx), (tangent_y, qy))
+        )
+
+
+def plane_quotients(
+    x: Tensor, y: Tensor, z: Tensor, boundary: Tensor | None = None
+) -> tuple[Tensor, Tensor]:
     """``(x / z, y / z)``, the pinhole's normalised plane, for ``z > 0`` with ``|x|`` and
-    ``|y|`` at most ``z / eps`` (outside its domain the pinhole puts ``max(|x|, |y|) + 1`` in
-    ``z`` eagerly, and compiled clamps ``z`` at about ``eps max(|x|, |y|)``): exact at every
-    scale of the float range without rescaling the point, with finite (saturated) gradients.
+    ``|y|`` at most ``z / eps``: exact at every scale of the float range without rescaling the
+    point, with finite (saturated) gradients.
+
+    Outside that domain the caller keeps the quotients bounded: eagerly the pinhole puts
+    ``max(|x|, |y|) + 1`` in ``z``; compiled it passes the domain's ``boundary`` (detached,
+    ``eps max(|x|, |y|)``; the domain is ``z > boundary``), and the quotients divide by ``z``
+    clamped at a floor just above it, with ``z``'s gradient zero outside the domain.
 
     Example:
         >>> x, y = torch.tensor([3e30, 2e-37]), torch.tensor([0.0, -1e-36])
         >>> plane_quotients(x, y, torch.tensor([1e30, 4e-37]))
         (tensor([3.0000, 0.5000]), tensor([ 0.0000, -2.5000]))
+        >>> z = torch.tensor([2.0, -1.0, 0.5], requires_grad=True)
+        >>> mx, my = plane_quotients(torch.ones(3), torch.zeros(3), z, torch.full((3,), 0.5))
+        >>> mx.sum().backward()
+        >>> mx.detach(), z.grad
+        (tensor([0.5000, 2.0000, 2.0000]), tensor([-0.2500,  0.0000,  0.0000]))
     """
-    return _function(_Quotients, _QuotientsForward).apply(x, y, z)
+    if boundary is None:
+        return _function(_Quotients, _QuotientsForward).apply(x, y, z)
+    return _function(_FlooredQuotients, _FlooredQuotientsForward).apply(x, y, z, boundary)
 
 
 class _Widen(torch.autograd.Function):

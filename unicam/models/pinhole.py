@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from ..base import CameraModel, FileForm
-from ..numerics import epsilon, far_squared, plane_quotients, smallest_subnormal, tiny
+from ..numerics import epsilon, far_squared, plane_quotients
 
 
 class Pinhole(CameraModel):
@@ -80,25 +80,17 @@ class Pinhole(CameraModel):
         # z > eps max(|x|, |y|): compared without squares, so that no point overflows or
         # underflows it and none needs rescaling first (whole_range); it implies z > 0
         largest = torch.maximum(x.detach().abs(), y.detach().abs())
-        floor = largest * epsilon(z.dtype)
-        valid = z.detach() > floor
+        boundary = largest * epsilon(z.dtype)
+        valid = z.detach() > boundary
         if not torch.compiler.is_compiling():
             # eager, each operation is a pass over memory, and the select takes the fewest:
             # outside the domain a denominator above |x| and |y| keeps the pixel finite
             return (*plane_quotients(x, y, torch.where(valid, z, largest.add_(1))), valid)
-        # Compiled, the denominator is clamped at a floor instead: a select that feeds a
-        # division becomes a branch around it, which mispredicts where valid and invalid
-        # points alternate, and under backward the select's saved buffers cost more than the
-        # clamp's recomputation (docs/benchmarks.md, stop 30). The floor is eps |x| plus the
-        # smallest subnormal, at most the next float above eps |x|, so a valid z is at least
-        # the floor and the clamp leaves it and its gradient as they are; outside,
-        # |x| / floor <= 1 / eps. The subnormal keeps the floor positive on the z axis and
-        # where eps |x| underflows. A process that flushes denormals reads it as zero: there
-        # the select puts in tiny (a valid z is normal then), on a condition that is always
-        # true otherwise and so predicted.
-        floor = floor.add_(smallest_subnormal(z.dtype))
-        floor = torch.where(floor > 0, floor, tiny(z.dtype))
-        return (*plane_quotients(x, y, torch.clamp(z, min=floor)), valid)
+        # Compiled, the denominator is clamped at a floor just above the boundary instead: a
+        # select that feeds a division becomes a branch around it, which mispredicts where
+        # valid and invalid points alternate, and under backward the select's saved buffers
+        # cost more than the clamp's recomputation (docs/benchmarks.md, stops 30 and 31)
+        return (*plane_quotients(x, y, z, boundary), valid)
 
     @classmethod
     def _unproject(cls, extra, mx, my):
