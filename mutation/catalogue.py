@@ -205,6 +205,14 @@ MUTATIONS: list[Mutation] = [
         ),
     ),
     M(
+        "pinhole-depth-tangent-ungated",
+        "unicam/numerics.py",
+        "tangent_z = tangent_z * (z > boundary).to(z.dtype)",
+        "tangent_z = tangent_z",
+        "floored quotients' forward mode moves the floor's stand-in with z outside the domain",
+        first=("tests/test_gradients.py::test_gradcheck_floored_plane_quotients",),
+    ),
+    M(
         "pinhole-margin-dropped",
         "unicam/models/pinhole.py",
         "boundary = largest * epsilon(z.dtype)",

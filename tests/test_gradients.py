@@ -8,6 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from models_spec import ARIA_RGB, ARIA_SLAM_LEFT, F64, SPEC_IDS, SPECS, directions
+from unicam.numerics import plane_quotients
 
 EDGE_EXTRAS = {
     "pinhole": [()],
@@ -199,6 +200,31 @@ def test_gradcheck_project(spec, extra):
         return spec.model.from_params(params, check=False).project(points)[0]
 
     assert torch.autograd.gradcheck(project, (points, params), eps=1e-6, atol=1e-5, rtol=1e-4)
+
+
+def test_gradcheck_floored_plane_quotients():
+    """The compiled pinhole's quotients (``plane_quotients`` with the domain's boundary: a
+    floor outside it, where the gradient to ``z`` is zero), backward and forward mode against
+    finite differences, on points inside the domain and clearly outside it (behind the camera,
+    and in front of it but past the relative margin), away from the boundary where the
+    function has its kink."""
+    g = torch.Generator().manual_seed(3)
+    x, y = torch.randn(2, 12, generator=g, dtype=F64)
+    z = torch.cat(
+        (torch.rand(4, generator=g, dtype=F64) + 0.5, -torch.rand(4, generator=g, dtype=F64))
+    )
+    boundary = torch.maximum(x.abs(), y.abs()) * 0.1  # a wide margin: the kink is far from z
+    z = torch.cat((z, boundary[8:] * 0.5))
+    inputs = tuple(t.clone().requires_grad_(True) for t in (x, y, z))
+
+    def quotients(x, y, z):
+        return plane_quotients(x, y, z, boundary)
+
+    assert torch.autograd.gradcheck(quotients, inputs, check_forward_ad=True)
+    (mx, my), inside = quotients(*inputs), z > boundary
+    assert inside[:4].all() and not inside[4:].any()
+    (grad_z,) = torch.autograd.grad(mx.sum() + my.sum(), inputs[2])
+    assert (grad_z[~inside] == 0).all() and (grad_z[inside] != 0).all()
 
 
 @pytest.mark.parametrize(("spec", "extra"), list(reference_cases()))
