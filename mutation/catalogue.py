@@ -187,8 +187,8 @@ MUTATIONS: list[Mutation] = [
     M(
         "pinhole-depth-gradient-ungated",
         "unicam/numerics.py",
-        "grad_z = (along / denominator).clamp_(-big, big).mul_(inside)",
-        "grad_z = (along / denominator).clamp_(-big, big)",
+        "return *_quotient_gradients(grad_x, grad_y, qx, qy, denominator, inside), None",
+        "return *_quotient_gradients(grad_x, grad_y, qx, qy, denominator), None",
         "compiled pinhole passes the gradient to z outside the domain, where the floor stands in",
         first=(
             "tests/test_compile.py::test_compiled_pinhole_passes_the_depth_gradient_exactly_where_valid",
@@ -223,8 +223,8 @@ MUTATIONS: list[Mutation] = [
     M(
         "pinhole-quotient-gradient-unsaturated",
         "unicam/numerics.py",
-        "(grad / z).clamp_(-big, big) for grad in (grad_x, grad_y, along.clamp_(-big, big))",
-        "(grad / z) for grad in (grad_x, grad_y, along)",
+        "grad_x, grad_y = ((grad / denominator).clamp_(-big, big) for grad in (grad_x, grad_y))",
+        "grad_x, grad_y = ((grad / denominator) for grad in (grad_x, grad_y))",
         "pinhole gradients next to the camera centre overflow to inf instead of saturating",
         first=(
             "tests/test_range.py::test_every_finite_point_projects_to_finite_pixels_and_gradients",

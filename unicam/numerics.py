@@ -330,6 +330,43 @@ def scale_extreme_planes(x: Tensor, y: Tensor, z: Tensor) -> tuple[Tensor, Tenso
     return tuple(torch.where(ordinary, plane, apply(plane, scale)) for plane in (x, y, z))
 
 
+def _quotient_gradients(
+    grad_x: Tensor,
+    grad_y: Tensor,
+    qx: Tensor,
+    qy: Tensor,
+    denominator: Tensor,
+    inside: Tensor | None = None,
+) -> tuple[Tensor, Tensor, Tensor]:
+    """The gradients of ``(x / d, y / d)`` to ``x``, ``y`` and ``d`` from the quotients
+    ``qx``, ``qy``, each saturated at the dtype's largest finite value; the one to ``d``
+    multiplied by ``inside`` (1 or 0) where the caller gates it."""
+    big = torch.finfo(denominator.dtype).max
+    along = (grad_x * qx).add_(grad_y * qy).neg_().clamp_(-big, big)
+    grad_d = (along / denominator).clamp_(-big, big)
+    if inside is not None:
+        grad_d = grad_d.mul_(inside)
+    grad_x, grad_y = ((grad / denominator).clamp_(-big, big) for grad in (grad_x, grad_y))
+    return grad_x, grad_y, grad_d
+
+
+def _quotient_tangents(
+    tangent_x: Tensor,
+    tangent_y: Tensor,
+    tangent_d: Tensor,
+    qx: Tensor,
+    qy: Tensor,
+    denominator: Tensor,
+) -> tuple[Tensor, Tensor]:
+    """The tangents of ``(x / d, y / d)`` from those of ``x``, ``y``, ``d`` and the quotients,
+    saturated as ``_quotient_gradients``."""
+    big = torch.finfo(denominator.dtype).max
+    return tuple(
+        ((t - q * tangent_d).clamp(-big, big) / denominator).clamp(-big, big)
+        for t, q in ((tangent_x, qx), (tangent_y, qy))
+    )
+
+
 class _Quotients(torch.autograd.Function):
     """``(x / z, y / z)`` for ``z > 0`` and ``|x|, |y| <= z / eps``: bounded values at any
     scale, and gradients saturated at the dtype's largest finite value where the exact ones
@@ -350,11 +387,7 @@ class _Quotients(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_x, grad_y):
         z, qx, qy = ctx.saved_tensors
-        big = torch.finfo(z.dtype).max
-        along = (grad_x * qx).add_(grad_y * qy).neg_()
-        return tuple(
-            (grad / z).clamp_(-big, big) for grad in (grad_x, grad_y, along.clamp_(-big, big))
-        )
+        return _quotient_gradients(grad_x, grad_y, qx, qy, z)
 
 
 class _QuotientsForward(_Quotients):
@@ -363,11 +396,7 @@ class _QuotientsForward(_Quotients):
     @staticmethod
     def jvp(ctx, tangent_x, tangent_y, tangent_z):
         z, qx, qy = ctx.saved_tensors
-        big = torch.finfo(z.dtype).max
-        return tuple(
-            ((t - q * tangent_z).clamp(-big, big) / z).clamp(-big, big)
-            for t, q in ((tangent_x, qx), (tangent_y, qy))
-        )
+        return _quotient_tangents(tangent_x, tangent_y, tangent_z, qx, qy, z)
 
 
 def _floor_above(boundary: Tensor) -> Tensor:
@@ -407,13 +436,9 @@ class _FlooredQuotients(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_x, grad_y):
         z, boundary, qx, qy = ctx.saved_tensors
-        big = torch.finfo(z.dtype).max
         denominator = torch.maximum(z, _floor_above(boundary))
-        along = (grad_x * qx).add_(grad_y * qy).neg_().clamp_(-big, big)
         inside = (z > boundary).to(z.dtype)
-        grad_z = (along / denominator).clamp_(-big, big).mul_(inside)
-        grad_x, grad_y = ((grad / denominator).clamp_(-big, big) for grad in (grad_x, grad_y))
-        return grad_x, grad_y, grad_z, None
+        return *_quotient_gradients(grad_x, grad_y, qx, qy, denominator, inside), None
 
 
 class _FlooredQuotientsForward(_FlooredQuotients):
@@ -422,13 +447,9 @@ class _FlooredQuotientsForward(_FlooredQuotients):
     @staticmethod
     def jvp(ctx, tangent_x, tangent_y, tangent_z, _):
         z, boundary, qx, qy = ctx.saved_tensors
-        big = torch.finfo(z.dtype).max
         denominator = torch.maximum(z, _floor_above(boundary))
         tangent_z = tangent_z * (z > boundary).to(z.dtype)
-        return tuple(
-            ((t - q * tangent_z).clamp(-big, big) / denominator).clamp(-big, big)
-            for t, q in ((tangent_x, qx), (tangent_y, qy))
-        )
+        return _quotient_tangents(tangent_x, tangent_y, tangent_z, qx, qy, denominator)
 
 
 def plane_quotients(
