@@ -226,9 +226,7 @@ MUTATIONS: list[Mutation] = [
         "grad_x, grad_y = ((grad / denominator).clamp_(-big, big) for grad in (grad_x, grad_y))",
         "grad_x, grad_y = ((grad / denominator) for grad in (grad_x, grad_y))",
         "pinhole gradients next to the camera centre overflow to inf instead of saturating",
-        first=(
-            "tests/test_range.py::test_every_finite_point_projects_to_finite_pixels_and_gradients",
-        ),
+        first=("tests/test_range.py::test_points_of_any_size_project_like_a_rescaled_copy",),
     ),
     M(
         "pinhole-unproject-norm",
