@@ -213,6 +213,26 @@ MUTATIONS: list[Mutation] = [
         first=("tests/test_gradients.py::test_gradcheck_floored_plane_quotients",),
     ),
     M(
+        "pinhole-compiled-select",
+        "unicam/models/pinhole.py",
+        "        if not torch.compiler.is_compiling():",
+        "        if True:",
+        "compiled pinhole selects its denominator as eager does: a third backward pass over the points",
+        first=(
+            "tests/test_kernels.py::test_compiled_projection_backward_makes_the_measured_passes",
+        ),
+    ),
+    M(
+        "floored-clamp-under-gradient",
+        "unicam/numerics.py",
+        "    if needs_grad(values):",
+        "    if needs_grad(values) and False:",
+        "unified denominators clamped under a gradient too: the backward splits into three passes",
+        first=(
+            "tests/test_kernels.py::test_compiled_projection_backward_makes_the_measured_passes",
+        ),
+    ),
+    M(
         "pinhole-margin-dropped",
         "unicam/models/pinhole.py",
         "boundary = largest * epsilon(z.dtype)",
