@@ -26,6 +26,8 @@ pytestmark = pytest.mark.skipif(
 
 # (forward, backward) loops over the points, as docs/benchmarks.md reads them off the code
 EXPECTED = {"pinhole": (1, 2), "ucm": (1, 1)}
+# benchmarks/inductor_code.py's loops_over_points counts the same pattern; it is not imported,
+# since importing that script patches inductor's tiling heuristic to record its choices
 LOOP = re.compile(r"for\(int64_t x0=static_cast<int64_t>\(0L\)")
 
 
