@@ -218,9 +218,7 @@ MUTATIONS: list[Mutation] = [
         "        if not torch.compiler.is_compiling():",
         "        if True:",
         "compiled pinhole selects its denominator as eager does: a third backward pass over the points",
-        first=(
-            "tests/test_kernels.py::test_compiled_projection_backward_makes_the_measured_passes",
-        ),
+        first=("tests/test_kernels.py::test_compiled_backward_makes_the_measured_passes",),
     ),
     M(
         "floored-clamp-under-gradient",
@@ -228,9 +226,7 @@ MUTATIONS: list[Mutation] = [
         "    if needs_grad(values):",
         "    if needs_grad(values) and False:",
         "unified denominators clamped under a gradient too: the backward splits into three passes",
-        first=(
-            "tests/test_kernels.py::test_compiled_projection_backward_makes_the_measured_passes",
-        ),
+        first=("tests/test_kernels.py::test_compiled_backward_makes_the_measured_passes",),
     ),
     M(
         "pinhole-margin-dropped",
@@ -391,10 +387,18 @@ MUTATIONS: list[Mutation] = [
     M(
         "ds-unproject-shift-sign",
         "unicam/models/ds.py",
-        "return s * mx, s * my, s * mz - xi, valid",
-        "return s * mx, s * my, s * mz + xi, valid",
+        "return s * mx, s * my, torch.addcmul(mz * root, xi, r2, value=-1).mul_(inverse), valid",
+        "return s * mx, s * my, torch.addcmul(mz * root, xi, r2, value=1).mul_(inverse), valid",
         "DS ray shifted the wrong way along z",
         first=("tests/test_roundtrip.py::test_unproject_of_project_is_the_unit_ray",),
+    ),
+    M(
+        "ds-unproject-z-subtracted",
+        "unicam/models/ds.py",
+        "return s * mx, s * my, torch.addcmul(mz * root, xi, r2, value=-1).mul_(inverse), valid",
+        "return s * mx, s * my, s * mz - xi, valid",
+        "DS ray's z as s mz - xi: the same ray, and a compiled backward of four passes, not one",
+        first=("tests/test_kernels.py::test_compiled_backward_makes_the_measured_passes",),
     ),
     M(
         "ds-project-k-sign",

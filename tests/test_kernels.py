@@ -25,31 +25,47 @@ pytestmark = pytest.mark.skipif(
 )
 
 # (forward, backward) loops over the points, as docs/benchmarks.md reads them off the code
-EXPECTED = {"pinhole": (1, 2), "ucm": (1, 1)}
+EXPECTED = {
+    ("pinhole", "project"): (1, 2),
+    ("ucm", "project"): (1, 1),
+    # cx and cy: sums of the pixel gradients, read back after the loop that writes them
+    ("pinhole", "unproject"): (1, 3),
+    ("ucm", "unproject"): (1, 1),
+    ("eucm", "unproject"): (1, 1),
+    ("ds", "unproject"): (1, 1),
+}
 # benchmarks/inductor_code.py's loops_over_points counts the same pattern; it is not imported,
 # since importing that script patches inductor's tiling heuristic to record its choices
 LOOP = re.compile(r"for\(int64_t x0=static_cast<int64_t>\(0L\)")
 
 
-@pytest.mark.parametrize("name", sorted(EXPECTED))
-def test_compiled_projection_backward_makes_the_measured_passes(name):
+def inputs(camera, op: str, generator: torch.Generator) -> torch.Tensor:
+    """Points seen and unseen (``project``), or pixels across the image and beyond it
+    (``unproject``), so that neither branch of a mask is constant."""
+    if op == "project":
+        return torch.randn(4096, 3, generator=generator)
+    width, height = camera.size or (752, 480)
+    scale = torch.tensor([width, height], dtype=torch.float32) * 2
+    return (torch.rand(4096, 2, generator=generator) - 0.25) * scale
+
+
+@pytest.mark.parametrize(("name", "op"), sorted(EXPECTED))
+def test_compiled_backward_makes_the_measured_passes(name, op):
     torch._dynamo.reset()
     spec = next(spec for spec in SPECS if spec.model.name == name)
     camera = spec.model(*spec.euroc)
-    # points seen and unseen, so that neither branch of a mask is constant
-    generator = torch.Generator().manual_seed(0)
-    points = torch.randn(4096, 3, generator=generator).requires_grad_(True)
+    data = inputs(camera, op, torch.Generator().manual_seed(0)).requires_grad_(True)
     params = camera.params.clone().requires_grad_(True)
 
     @torch.compile(dynamic=True)
-    def project(params, points):
-        return spec.model.from_params(params, check=False).project(points)
+    def evaluate(params, data):
+        return getattr(spec.model.from_params(params, check=False), op)(data)
 
     def step():
-        pixels, valid = project(params, points)
-        return torch.autograd.grad((pixels * valid[..., None]).sum(), (params, points))
+        out, valid = evaluate(params, data)
+        return torch.autograd.grad((out * valid[..., None]).sum(), (params, data))
 
     grads, codes = run_and_get_code(step)
     assert all(torch.isfinite(grad).all() for grad in grads)
     loops = tuple(len(LOOP.findall(code)) for code in codes)
-    assert loops == EXPECTED[name], f"{name}: loops over the points (forward, backward) {loops}"
+    assert loops == EXPECTED[name, op], f"{name} {op}: loops (forward, backward) {loops}"

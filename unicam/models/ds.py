@@ -71,7 +71,13 @@ class DS(CameraModel):
         # centre lies on the sphere and s can be 0; those pixels see no point.
         root_arg = mz * mz + (1 - xi * xi) * r2
         positive = root_arg > 0
-        root = torch.sqrt(torch.where(positive, root_arg, 1.0))
-        s = (mz * xi + torch.where(positive, root, 0.0)) / (mz * mz + r2)
+        root = torch.where(positive, torch.sqrt(torch.where(positive, root_arg, 1.0)), 0.0)
+        inverse = (mz * mz + r2).reciprocal_()
+        s = torch.addcmul(root, mz, xi).mul_(inverse)
         valid = valid & (s > 0)
-        return s * mx, s * my, s * mz - xi, valid
+        # z = s mz - xi multiplied out (the same number in exact arithmetic, and in float32 as
+        # close to the float64 ray): xi then reaches z through each point's r2. As a plain
+        # subtraction, xi's gradient is a lone sum of the output gradients, and inductor gave
+        # it and the sums for cx and cy passes over the points of their own: a compiled
+        # backward of four loops, one this way (docs/benchmarks.md, stop 33)
+        return s * mx, s * my, torch.addcmul(mz * root, xi, r2, value=-1).mul_(inverse), valid
