@@ -28,6 +28,8 @@ pytestmark = pytest.mark.skipif(
 EXPECTED = {
     ("pinhole", "project"): (1, 2),
     ("ucm", "project"): (1, 1),
+    ("eucm", "project"): (1, 1),
+    ("ds", "project"): (1, 1),
     # cx and cy: sums of the pixel gradients, read back after the loop that writes them
     ("pinhole", "unproject"): (1, 3),
     ("ucm", "unproject"): (1, 1),
