@@ -41,13 +41,13 @@ EXPECTED = {
 LOOP = re.compile(r"for\(int64_t x0=static_cast<int64_t>\(0L\)")
 
 
-def inputs(camera, op: str, generator: torch.Generator) -> torch.Tensor:
-    """Points seen and unseen (``project``), or pixels across the image and beyond it
-    (``unproject``), so that neither branch of a mask is constant."""
+def inputs(op: str, generator: torch.Generator) -> torch.Tensor:
+    """Points seen and unseen (``project``), or pixels across the 752 x 480 image of the
+    cameras' EuRoC calibrations and beyond it (``unproject``), so that neither branch of a
+    mask is constant."""
     if op == "project":
         return torch.randn(4096, 3, generator=generator)
-    width, height = camera.size or (752, 480)
-    scale = torch.tensor([width, height], dtype=torch.float32) * 2
+    scale = torch.tensor([752.0, 480.0]) * 2
     return (torch.rand(4096, 2, generator=generator) - 0.25) * scale
 
 
@@ -56,7 +56,7 @@ def test_compiled_backward_makes_the_measured_passes(name, op):
     torch._dynamo.reset()
     spec = next(spec for spec in SPECS if spec.model.name == name)
     camera = spec.model(*spec.euroc)
-    data = inputs(camera, op, torch.Generator().manual_seed(0)).requires_grad_(True)
+    data = inputs(op, torch.Generator().manual_seed(0)).requires_grad_(True)
     params = camera.params.clone().requires_grad_(True)
 
     @torch.compile(dynamic=True)
